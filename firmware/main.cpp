@@ -1,0 +1,81 @@
+// nearfard: the nearfar firmware daemon, and the only composition root: it reads the
+// configuration, builds the HAL backend and runs the drive. Exit codes: 0 ok, 1 a run failed
+// at run time, 2 bad input (options, config, world file).
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "firmware/options.hpp"
+#include "firmware/report.hpp"
+#include "firmware/robot_config.hpp"
+#include "firmware/scripted_drive.hpp"
+#include "hal/sim/overview.hpp"
+#include "nav/core/yaml.hpp"
+
+using namespace nearfar;
+
+namespace {
+
+// --dump: frames, depth and calibration as a user would feed them to stereo tools.
+void install_dump(sim::SimRobot& robot, const firmware::Options& o) {
+  const std::string dir = o.out + "/frames";
+  std::filesystem::create_directories(dir);
+  write_calibration(robot.camera().calibration(), o.out + "/calib.yaml");
+  const int limit = o.dump;
+  robot.set_frame_tap([dir, limit](std::uint64_t i, const cv::Mat& l, const cv::Mat& r, const cv::Mat& depth) {
+    if (i >= static_cast<std::uint64_t>(limit)) return;
+    char base[64];
+    std::snprintf(base, sizeof base, "/%06llu_", static_cast<unsigned long long>(i));
+    const bool ok = cv::imwrite(dir + base + "left.png", l) && cv::imwrite(dir + base + "right.png", r) &&
+                    cv::imwrite(dir + base + "depth_mm.png", depth);
+    if (!ok) throw std::runtime_error(dir + ": cannot write frame " + std::to_string(i));
+  });
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  firmware::Options opt;
+  firmware::RobotConfig config;
+  sim::World world;
+  std::string world_file;
+  std::vector<firmware::ScriptStep> script;
+  try {
+    opt = firmware::parse_options(argc, argv);
+    if (opt.help) {
+      std::fputs(firmware::usage().c_str(), stdout);
+      return 0;
+    }
+    config = firmware::load_robot_config(opt.config);
+    world_file = sim::resolve_world(opt.world);
+    world = sim::load_world(world_file);
+    if (!opt.script.empty()) script = firmware::load_script(opt.script);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "nearfard: %s\n", e.what());
+    if (dynamic_cast<const std::invalid_argument*>(&e)) std::fputs(firmware::usage().c_str(), stderr);
+    return 2;
+  }
+  try {
+    std::vector<firmware::RunResult> runs;
+    for (int i = 0; i < opt.runs; ++i) {
+      sim::SimRobotParams p = config.sim;
+      p.seed = opt.seed + static_cast<std::uint64_t>(i);
+      p.realtime = opt.realtime;
+      p.faults = opt.faults;
+      auto robot = sim::make_sim_robot(world, p);
+      if (opt.dump > 0) install_dump(*robot, opt);
+      runs.push_back(firmware::run_scripted(*robot, config, opt, script));
+    }
+    firmware::print_report(opt, world_file, runs);
+    firmware::write_outputs(opt, world, runs);
+    if (opt.dump > 0 && !cv::imwrite(opt.out + "/overview.png", sim::render_overview(world, runs[0].truth.path)))
+      throw std::runtime_error(opt.out + "/overview.png: cannot write");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "nearfard: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

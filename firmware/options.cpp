@@ -1,0 +1,69 @@
+#include "firmware/options.hpp"
+
+#include <charconv>
+#include <stdexcept>
+#include <string_view>
+
+#include "hal/sim/faults.hpp"
+
+namespace nearfar::firmware {
+namespace {
+
+template <class T>
+T number(std::string_view opt, std::string_view text) {
+  T v{};
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || end != text.data() + text.size())
+    throw std::invalid_argument(std::string(opt) + ": expected a number, got '" + std::string(text) + "'");
+  return v;
+}
+
+}  // namespace
+
+std::string usage() {
+  return "usage: nearfard [--hal sim] [--world NAME|FILE] [--mode route] [--config FILE]\n"
+         "                [--script FILE] [--seed S] [--runs N] [--realtime] [--max-time SECONDS]\n"
+         "                [--out DIR] [--dump N] [--fault DEVICE:KIND@START[+DURATION][,p=P][,x=M]]...\n"
+         "  --hal sim     the simulated robot (hal/sim); the only backend so far\n"
+         "  --mode route  drive the world's reference route by pure pursuit on the pose source\n"
+         "  --script FILE drive timed wheel commands instead: lines 'LEFT_MPS RIGHT_MPS SECONDS'\n"
+         "  --realtime    pace the simulation to the wall clock (default: lockstep, deterministic)\n"
+         "  --dump N      write the first N frames, calib.yaml and overview.png to --out, then stop\n"
+         "  --fault       inject a device fault, e.g. camera:freeze@10+2, drive:fault@20\n";
+}
+
+Options parse_options(int argc, const char* const* argv) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string_view a = argv[i];
+    auto value = [&]() -> std::string_view {
+      if (i + 1 >= argc) throw std::invalid_argument(std::string(a) + ": needs a value");
+      return argv[++i];
+    };
+    if (a == "--help" || a == "-h") o.help = true;
+    else if (a == "--hal") o.hal = value();
+    else if (a == "--mode") o.mode = value();
+    else if (a == "--world") o.world = value();
+    else if (a == "--config") o.config = value();
+    else if (a == "--script") o.script = value();
+    else if (a == "--out") o.out = value();
+    else if (a == "--seed") o.seed = number<std::uint64_t>(a, value());
+    else if (a == "--runs") o.runs = number<int>(a, value());
+    else if (a == "--realtime") o.realtime = true;
+    else if (a == "--max-time") o.max_time_s = number<double>(a, value());
+    else if (a == "--dump") o.dump = number<int>(a, value());
+    else if (a == "--fault") o.faults.push_back(sim::parse_fault_arg(value()));
+    else throw std::invalid_argument("unknown option '" + std::string(a) + "'");
+  }
+  if (o.hal != "sim")
+    throw std::invalid_argument("--hal " + o.hal + ": not available yet (this build has: sim)");
+  if (o.mode != "route")
+    throw std::invalid_argument("--mode " + o.mode + ": not available yet (this build has: route)");
+  if (o.runs < 1 || o.runs > 1000) throw std::invalid_argument("--runs: must be 1..1000");
+  if (!(o.max_time_s > 0)) throw std::invalid_argument("--max-time: must be > 0");
+  if (o.dump < 0) throw std::invalid_argument("--dump: must be >= 0");
+  if (o.dump > 0 && o.out.empty()) throw std::invalid_argument("--dump needs --out DIR");
+  return o;
+}
+
+}  // namespace nearfar::firmware

@@ -1,0 +1,87 @@
+#include "firmware/robot_config.hpp"
+
+#include "nav/core/yaml.hpp"
+
+namespace nearfar::firmware {
+namespace {
+
+// Reads an optional number into `v`, refusing values outside [lo, hi].
+void num(const yaml::Node& sec, const char* key, double& v, double lo, double hi) {
+  const yaml::Node* n = sec.find(key);
+  if (!n || n->is_null()) return;
+  const double x = n->as_double();
+  if (!(x >= lo && x <= hi))
+    n->fail("must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + n->scalar());
+  v = x;
+}
+
+void integer(const yaml::Node& sec, const char* key, int& v, int lo, int hi) {
+  double d = v;
+  num(sec, key, d, lo, hi);
+  if (const yaml::Node* n = sec.find(key); n && d != static_cast<int>(d)) n->fail("must be an integer");
+  v = static_cast<int>(d);
+}
+
+}  // namespace
+
+RobotConfig load_robot_config(const std::string& path) {
+  RobotConfig c;
+  if (path.empty()) return c;
+  const yaml::Node root = yaml::load_file(path);
+  if (root.is_null()) return c;
+  if (!root.is_mapping()) root.fail("expected a mapping of sections");
+  root.expect_keys({"camera", "laser", "drive", "body", "sim", "control"});
+  auto& s = c.sim;
+  if (const yaml::Node* n = root.find("camera")) {
+    n->expect_keys({"width", "height", "hfov_deg", "baseline_m", "mount_x_m", "mount_y_m", "height_m",
+                    "pitch_deg", "fps", "noise_sigma", "exposure_jitter", "gain_mismatch"});
+    integer(*n, "width", s.camera.width, 160, 640);
+    integer(*n, "height", s.camera.height, 120, 480);
+    num(*n, "hfov_deg", s.camera.hfov_deg, 20, 150);
+    num(*n, "baseline_m", s.camera.baseline_m, 0.01, 2.0);
+    num(*n, "mount_x_m", s.camera.mount_x_m, -2, 2);
+    num(*n, "mount_y_m", s.camera.mount_y_m, -2, 2);
+    num(*n, "height_m", s.camera.height_m, 0.1, 3);
+    num(*n, "pitch_deg", s.camera.pitch_deg, -30, 60);
+    num(*n, "fps", s.camera.fps, 1, 60);
+    num(*n, "noise_sigma", s.camera.noise_sigma, 0, 50);
+    num(*n, "exposure_jitter", s.camera.exposure_jitter, 0, 0.5);
+    num(*n, "gain_mismatch", s.camera.gain_mismatch, -0.5, 0.5);
+  }
+  if (const yaml::Node* n = root.find("laser")) {
+    n->expect_keys({"x_m", "height_m"});
+    num(*n, "x_m", s.laser.mount.x, -2, 2);
+    num(*n, "height_m", s.laser.mount.z, 0.05, 2);
+  }
+  if (const yaml::Node* n = root.find("drive")) {
+    n->expect_keys({"track_m", "max_speed_mps", "max_accel_mps2", "quick_stop_decel_mps2",
+                    "encoder_ticks_per_m"});
+    num(*n, "track_m", s.drive.track_m, 0.1, 3);
+    num(*n, "max_speed_mps", s.drive.max_speed_mps, 0.05, 10);
+    num(*n, "max_accel_mps2", s.drive.max_accel_mps2, 0.05, 20);
+    num(*n, "quick_stop_decel_mps2", s.drive.quick_stop_decel_mps2, 0.1, 50);
+    num(*n, "encoder_ticks_per_m", s.drive.encoder_ticks_per_m, 10, 1e6);
+  }
+  if (const yaml::Node* n = root.find("body")) {
+    n->expect_keys({"length_m", "width_m", "height_m", "clearance_m"});
+    num(*n, "length_m", s.footprint.length, 0.1, 5);
+    num(*n, "width_m", s.footprint.width, 0.1, 5);
+    num(*n, "height_m", s.footprint.height, 0.1, 5);
+    num(*n, "clearance_m", s.footprint.clearance, 0, 1);
+  }
+  if (const yaml::Node* n = root.find("sim")) {
+    n->expect_keys({"physics_dt_s", "compute_quantum_s"});
+    num(*n, "physics_dt_s", s.physics_dt_s, 0.0005, 0.05);
+    num(*n, "compute_quantum_s", s.compute_quantum_s, 0.0005, 1.0);
+  }
+  if (const yaml::Node* n = root.find("control")) {
+    n->expect_keys({"period_s", "speed_mps", "lookahead_m", "pose_max_age_s"});
+    num(*n, "period_s", c.control.period_s, 0.005, 1.0);
+    num(*n, "speed_mps", c.control.speed_mps, 0.05, 5);
+    num(*n, "lookahead_m", c.control.lookahead_m, 0.2, 20);
+    num(*n, "pose_max_age_s", c.control.pose_max_age_s, 0.01, 10);
+  }
+  return c;
+}
+
+}  // namespace nearfar::firmware

@@ -1,0 +1,24 @@
+#pragma once
+// The robot configuration file (firmware/config/nearfar.yaml documents every key).
+#include <string>
+
+#include "hal/sim/sim_robot.hpp"
+
+namespace nearfar::firmware {
+
+struct ControlParams {
+  double period_s = 0.05;
+  double speed_mps = 1.0;
+  double lookahead_m = 2.0;
+  double pose_max_age_s = 0.5;
+};
+
+struct RobotConfig {
+  sim::SimRobotParams sim;
+  ControlParams control;
+};
+
+// Throws yaml::Error naming file, line and key. An empty path gives the defaults.
+RobotConfig load_robot_config(const std::string& path);
+
+}  // namespace nearfar::firmware

@@ -1,0 +1,26 @@
+#pragma once
+// Calibration of a rectified stereo pair and its mounting on the robot.
+#include <string>
+
+namespace nearfar {
+
+struct StereoCalibration {
+  int width = 0, height = 0;
+  double fx = 0.0, fy = 0.0, cx = 0.0, cy = 0.0;  // rectified pinhole (both cameras)
+  double baseline_m = 0.12;                       // left camera to right camera
+  // Mount of the left camera's optical centre on the robot (robot frame, REP-103).
+  double mount_x_m = 0.0, mount_y_m = 0.06;
+  double camera_height_m = 1.0;  // above the ground under the robot
+  double camera_pitch_deg = 0.0;  // positive = looking down
+
+  double disparity_px(double depth_m) const { return fx * baseline_m / depth_m; }
+};
+
+// Writes OpenCV FileStorage YAML: K (3x3), image_width, image_height, baseline_m,
+// camera_height_m, camera_pitch_deg, mount_x_m, mount_y_m. Throws std::runtime_error naming
+// the file if it cannot be written.
+void write_calibration(const StereoCalibration& calib, const std::string& path);
+// Reads what write_calibration writes; errors name the file and the key.
+StereoCalibration read_calibration(const std::string& path);
+
+}  // namespace nearfar
