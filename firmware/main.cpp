@@ -25,14 +25,16 @@ void install_dump(sim::SimRobot& robot, const firmware::Options& o) {
   std::filesystem::create_directories(dir);
   write_calibration(robot.camera().calibration(), o.out + "/calib.yaml");
   const int limit = o.dump;
-  robot.set_frame_tap([dir, limit](std::uint64_t i, const cv::Mat& l, const cv::Mat& r, const cv::Mat& depth) {
-    if (i >= static_cast<std::uint64_t>(limit)) return;
-    char base[64];
-    std::snprintf(base, sizeof base, "/%06llu_", static_cast<unsigned long long>(i));
-    const bool ok = cv::imwrite(dir + base + "left.png", l) && cv::imwrite(dir + base + "right.png", r) &&
-                    cv::imwrite(dir + base + "depth_mm.png", depth);
-    if (!ok) throw std::runtime_error(dir + ": cannot write frame " + std::to_string(i));
-  });
+  robot.set_frame_tap(
+      [dir, limit](std::uint64_t i, const cv::Mat& l, const cv::Mat& r, const cv::Mat& depth) {
+        if (i >= static_cast<std::uint64_t>(limit)) return;
+        char base[64];
+        std::snprintf(base, sizeof base, "/%06llu_", static_cast<unsigned long long>(i));
+        const bool ok = cv::imwrite(dir + base + "left.png", l) &&
+                        cv::imwrite(dir + base + "right.png", r) &&
+                        cv::imwrite(dir + base + "depth_mm.png", depth);
+        if (!ok) throw std::runtime_error(dir + ": cannot write frame " + std::to_string(i));
+      });
 }
 
 }  // namespace
@@ -55,7 +57,8 @@ int main(int argc, char** argv) {
     if (!opt.script.empty()) script = firmware::load_script(opt.script);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "nearfard: %s\n", e.what());
-    if (dynamic_cast<const std::invalid_argument*>(&e)) std::fputs(firmware::usage().c_str(), stderr);
+    if (dynamic_cast<const std::invalid_argument*>(&e))
+      std::fputs(firmware::usage().c_str(), stderr);
     return 2;
   }
   try {
@@ -71,7 +74,8 @@ int main(int argc, char** argv) {
     }
     firmware::print_report(opt, world_file, runs);
     firmware::write_outputs(opt, world, runs);
-    if (opt.dump > 0 && !cv::imwrite(opt.out + "/overview.png", sim::render_overview(world, runs[0].truth.path)))
+    if (opt.dump > 0 &&
+        !cv::imwrite(opt.out + "/overview.png", sim::render_overview(world, runs[0].truth.path)))
       throw std::runtime_error(opt.out + "/overview.png: cannot write");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "nearfard: %s\n", e.what());

@@ -14,7 +14,8 @@ T number(std::string_view opt, std::string_view text) {
   T v{};
   const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
   if (ec != std::errc() || end != text.data() + text.size())
-    throw std::invalid_argument(std::string(opt) + ": expected a number, got '" + std::string(text) + "'");
+    throw std::invalid_argument(std::string(opt) + ": expected a number, got '" +
+                                std::string(text) + "'");
   return v;
 }
 
@@ -23,12 +24,15 @@ T number(std::string_view opt, std::string_view text) {
 std::string usage() {
   return "usage: nearfard [--hal sim] [--world NAME|FILE] [--mode route] [--config FILE]\n"
          "                [--script FILE] [--seed S] [--runs N] [--realtime] [--max-time SECONDS]\n"
-         "                [--out DIR] [--dump N] [--fault DEVICE:KIND@START[+DURATION][,p=P][,x=M]]...\n"
+         "                [--out DIR] [--dump N] [--fault "
+         "DEVICE:KIND@START[+DURATION][,p=P][,x=M]]...\n"
          "  --hal sim     the simulated robot (hal/sim); the only backend so far\n"
          "  --mode route  drive the world's reference route by pure pursuit on the pose source\n"
          "  --script FILE drive timed wheel commands instead: lines 'LEFT_MPS RIGHT_MPS SECONDS'\n"
-         "  --realtime    pace the simulation to the wall clock (default: lockstep, deterministic)\n"
-         "  --dump N      write the first N frames, calib.yaml and overview.png to --out, then stop\n"
+         "  --realtime    pace the simulation to the wall clock (default: lockstep, "
+         "deterministic)\n"
+         "  --dump N      write the first N frames, calib.yaml and overview.png to --out, then "
+         "stop\n"
          "  --fault       inject a device fault, e.g. camera:freeze@10+2, drive:fault@20\n";
 }
 
@@ -40,20 +44,34 @@ Options parse_options(int argc, const char* const* argv) {
       if (i + 1 >= argc) throw std::invalid_argument(std::string(a) + ": needs a value");
       return argv[++i];
     };
-    if (a == "--help" || a == "-h") o.help = true;
-    else if (a == "--hal") o.hal = value();
-    else if (a == "--mode") o.mode = value();
-    else if (a == "--world") o.world = value();
-    else if (a == "--config") o.config = value();
-    else if (a == "--script") o.script = value();
-    else if (a == "--out") o.out = value();
-    else if (a == "--seed") o.seed = number<std::uint64_t>(a, value());
-    else if (a == "--runs") o.runs = number<int>(a, value());
-    else if (a == "--realtime") o.realtime = true;
-    else if (a == "--max-time") o.max_time_s = number<double>(a, value());
-    else if (a == "--dump") o.dump = number<int>(a, value());
-    else if (a == "--fault") o.faults.push_back(sim::parse_fault_arg(value()));
-    else throw std::invalid_argument("unknown option '" + std::string(a) + "'");
+    if (a == "--help" || a == "-h")
+      o.help = true;
+    else if (a == "--hal")
+      o.hal = value();
+    else if (a == "--mode")
+      o.mode = value();
+    else if (a == "--world")
+      o.world = value();
+    else if (a == "--config")
+      o.config = value();
+    else if (a == "--script")
+      o.script = value();
+    else if (a == "--out")
+      o.out = value();
+    else if (a == "--seed")
+      o.seed = number<std::uint64_t>(a, value());
+    else if (a == "--runs")
+      o.runs = number<int>(a, value());
+    else if (a == "--realtime")
+      o.realtime = true;
+    else if (a == "--max-time")
+      o.max_time_s = number<double>(a, value());
+    else if (a == "--dump")
+      o.dump = number<int>(a, value());
+    else if (a == "--fault")
+      o.faults.push_back(sim::parse_fault_arg(value()));
+    else
+      throw std::invalid_argument("unknown option '" + std::string(a) + "'");
   }
   if (o.hal != "sim")
     throw std::invalid_argument("--hal " + o.hal + ": not available yet (this build has: sim)");

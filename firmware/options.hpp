@@ -10,17 +10,17 @@
 namespace nearfar::firmware {
 
 struct Options {
-  std::string hal = "sim";        // sim (linux and replay arrive with their issues)
-  std::string mode = "route";     // route: drive the world's route (scripted path)
+  std::string hal = "sim";     // sim (linux and replay arrive with their issues)
+  std::string mode = "route";  // route: drive the world's route (scripted path)
   std::string world = "course1";
-  std::string config;             // robot config YAML ("" = built-in defaults)
-  std::string script;             // a file of "left_mps right_mps seconds" lines instead of the route
-  std::string out;                // output directory ("" = no files)
+  std::string config;  // robot config YAML ("" = built-in defaults)
+  std::string script;  // a file of "left_mps right_mps seconds" lines instead of the route
+  std::string out;     // output directory ("" = no files)
   std::uint64_t seed = 1;
   int runs = 1;
   bool realtime = false;
   double max_time_s = 300.0;
-  int dump = 0;                   // write the first N frames (and stop)
+  int dump = 0;  // write the first N frames (and stop)
   std::vector<sim::FaultSpec> faults;
   bool help = false;
 };

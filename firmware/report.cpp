@@ -27,25 +27,29 @@ std::string json_string(const std::string& s) {
   return o + "\"";
 }
 
-double run_time(const RunResult& r) { return r.truth.finished ? r.truth.finish_time_s : r.truth.time_s; }
+double run_time(const RunResult& r) {
+  return r.truth.finished ? r.truth.finish_time_s : r.truth.time_s;
+}
 
 }  // namespace
 
-void print_report(const Options& o, const std::string& world_file, const std::vector<RunResult>& runs) {
-  std::printf("nearfard: world %s (%s), mode %s, %s\n", o.world.c_str(), world_file.c_str(), o.mode.c_str(),
-              o.realtime ? "real time" : "lockstep simulated time");
-  std::printf("%4s %6s %-8s %8s %10s %7s %8s %7s %7s %6s %7s  %s\n", "run", "seed", "finished", "time_s",
-              "distance_m", "crashes", "dead_end", "frames", "dropped", "scans", "stops", "ended");
+void print_report(const Options& o, const std::string& world_file,
+                  const std::vector<RunResult>& runs) {
+  std::printf("nearfard: world %s (%s), mode %s, %s\n", o.world.c_str(), world_file.c_str(),
+              o.mode.c_str(), o.realtime ? "real time" : "lockstep simulated time");
+  std::printf("%4s %6s %-8s %8s %10s %7s %8s %7s %7s %6s %7s  %s\n", "run", "seed", "finished",
+              "time_s", "distance_m", "crashes", "dead_end", "frames", "dropped", "scans", "stops",
+              "ended");
   double t = 0, d = 0, c = 0, f = 0;
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const RunResult& r = runs[i];
     std::printf("%4zu %6llu %-8s %8.2f %10.2f %7d %8s %7llu %7llu %6llu %7llu  %s\n", i + 1,
-                static_cast<unsigned long long>(r.seed), r.truth.finished ? "yes" : "no", run_time(r),
-                r.truth.distance_m, r.truth.bumps, r.truth.dead_end_entered ? "yes" : "no",
-                static_cast<unsigned long long>(r.frames),
+                static_cast<unsigned long long>(r.seed), r.truth.finished ? "yes" : "no",
+                run_time(r), r.truth.distance_m, r.truth.bumps,
+                r.truth.dead_end_entered ? "yes" : "no", static_cast<unsigned long long>(r.frames),
                 static_cast<unsigned long long>(r.truth.frames_dropped),
-                static_cast<unsigned long long>(r.scans), static_cast<unsigned long long>(r.stops_commanded),
-                r.end_reason.c_str());
+                static_cast<unsigned long long>(r.scans),
+                static_cast<unsigned long long>(r.stops_commanded), r.end_reason.c_str());
     t += run_time(r);
     d += r.truth.distance_m;
     c += r.truth.bumps;
@@ -72,13 +76,17 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
   double t = 0, d = 0, c = 0, de = 0, f = 0;
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const RunResult& r = runs[i];
-    js << (i ? ", " : "") << "{\"seed\": " << r.seed << ", \"reached_goal\": " << (r.truth.finished ? "true" : "false")
+    js << (i ? ", " : "") << "{\"seed\": " << r.seed
+       << ", \"reached_goal\": " << (r.truth.finished ? "true" : "false")
        << ", \"time_s\": " << run_time(r) << ", \"distance_m\": " << r.truth.distance_m
-       << ", \"crashes\": " << r.truth.bumps << ", \"dead_end_entered\": " << (r.truth.dead_end_entered ? "true" : "false")
+       << ", \"crashes\": " << r.truth.bumps
+       << ", \"dead_end_entered\": " << (r.truth.dead_end_entered ? "true" : "false")
        << ", \"frames\": " << r.frames << ", \"frames_dropped\": " << r.truth.frames_dropped
        << ", \"scans\": " << r.scans << ", \"stops_commanded\": " << r.stops_commanded
-       << ", \"loop_hz\": " << r.loop_hz << ", \"end_reason\": " << json_string(r.end_reason) << ", \"events\": [";
-    for (std::size_t k = 0; k < r.events.size(); ++k) js << (k ? ", " : "") << json_string(r.events[k]);
+       << ", \"loop_hz\": " << r.loop_hz << ", \"end_reason\": " << json_string(r.end_reason)
+       << ", \"events\": [";
+    for (std::size_t k = 0; k < r.events.size(); ++k)
+      js << (k ? ", " : "") << json_string(r.events[k]);
     js << "]}";
     t += run_time(r);
     d += r.truth.distance_m;
@@ -86,11 +94,13 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
     de += r.truth.dead_end_entered;
     f += r.truth.finished;
     const std::string map = o.out + "/map_" + std::to_string(r.seed) + ".png";
-    if (!cv::imwrite(map, sim::render_overview(world, r.truth.path))) throw std::runtime_error(map + ": cannot write");
+    if (!cv::imwrite(map, sim::render_overview(world, r.truth.path)))
+      throw std::runtime_error(map + ": cannot write");
   }
   const double n = static_cast<double>(runs.size());
-  js << "], \"mean\": {\"reached_goal\": " << f / n << ", \"time_s\": " << t / n << ", \"distance_m\": " << d / n
-     << ", \"crashes\": " << c / n << ", \"dead_end_entered\": " << de / n << "}}\n";
+  js << "], \"mean\": {\"reached_goal\": " << f / n << ", \"time_s\": " << t / n
+     << ", \"distance_m\": " << d / n << ", \"crashes\": " << c / n
+     << ", \"dead_end_entered\": " << de / n << "}}\n";
   if (!js) throw std::runtime_error(path + ": write failed");
 }
 

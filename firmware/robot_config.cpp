@@ -11,14 +11,16 @@ void num(const yaml::Node& sec, const char* key, double& v, double lo, double hi
   if (!n || n->is_null()) return;
   const double x = n->as_double();
   if (!(x >= lo && x <= hi))
-    n->fail("must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + n->scalar());
+    n->fail("must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+            n->scalar());
   v = x;
 }
 
 void integer(const yaml::Node& sec, const char* key, int& v, int lo, int hi) {
   double d = v;
   num(sec, key, d, lo, hi);
-  if (const yaml::Node* n = sec.find(key); n && d != static_cast<int>(d)) n->fail("must be an integer");
+  if (const yaml::Node* n = sec.find(key); n && d != static_cast<int>(d))
+    n->fail("must be an integer");
   v = static_cast<int>(d);
 }
 
@@ -33,8 +35,9 @@ RobotConfig load_robot_config(const std::string& path) {
   root.expect_keys({"camera", "laser", "drive", "body", "sim", "control"});
   auto& s = c.sim;
   if (const yaml::Node* n = root.find("camera")) {
-    n->expect_keys({"width", "height", "hfov_deg", "baseline_m", "mount_x_m", "mount_y_m", "height_m",
-                    "pitch_deg", "fps", "noise_sigma", "exposure_jitter", "gain_mismatch"});
+    n->expect_keys({"width", "height", "hfov_deg", "baseline_m", "mount_x_m", "mount_y_m",
+                    "height_m", "pitch_deg", "fps", "noise_sigma", "exposure_jitter",
+                    "gain_mismatch"});
     integer(*n, "width", s.camera.width, 160, 640);
     integer(*n, "height", s.camera.height, 120, 480);
     num(*n, "hfov_deg", s.camera.hfov_deg, 20, 150);

@@ -18,9 +18,9 @@ constexpr double kNs = 1e9;
 std::string event(double t, std::string_view dev, const hal::DeviceStatus& s) {
   char buf[192];
   std::snprintf(buf, sizeof buf, "%.2f s %.*s: %.*s%s%.*s%s", t, static_cast<int>(dev.size()),
-                dev.data(), static_cast<int>(to_string(s.health).size()), to_string(s.health).data(),
-                s.detail[0] ? " (" : "", static_cast<int>(s.detail_view().size()), s.detail.data(),
-                s.detail[0] ? ")" : "");
+                dev.data(), static_cast<int>(to_string(s.health).size()),
+                to_string(s.health).data(), s.detail[0] ? " (" : "",
+                static_cast<int>(s.detail_view().size()), s.detail.data(), s.detail[0] ? ")" : "");
   return buf;
 }
 
@@ -52,8 +52,8 @@ RunResult run_scripted(sim::SimRobot& robot, const RobotConfig& config, const Op
   RunResult r;
   r.seed = robot.params().seed;
   hal::Clock& clock = robot.clock();
-  std::array<hal::Device*, 5> devices{&robot.camera(), &robot.laser(), &robot.drive(), &robot.pose(),
-                                      &robot.bumper()};
+  std::array<hal::Device*, 5> devices{&robot.camera(), &robot.laser(), &robot.drive(),
+                                      &robot.pose(), &robot.bumper()};
   std::array<hal::DeviceStatus, 5> last{};
   for (hal::Device* d : devices) d->activate();
   hal::StereoFrame frame;
@@ -116,8 +116,8 @@ RunResult run_scripted(sim::SimRobot& robot, const RobotConfig& config, const Op
       if (robot.drive().drive_state() == hal::DriveState::disabled) robot.drive().activate();
     }
     hal::WheelCommand cmd{0.0, 0.0, now};
-    const bool pose_ok =
-        have_pose && static_cast<double>(now - pose.stamp_ns) / kNs <= config.control.pose_max_age_s;
+    const bool pose_ok = have_pose && static_cast<double>(now - pose.stamp_ns) / kNs <=
+                                          config.control.pose_max_age_s;
     const bool drive_ok = robot.drive().drive_state() == hal::DriveState::enabled;
     if (!script.empty()) {
       while (step < script.size() && t > step_end) {

@@ -12,12 +12,16 @@ std::int64_t monotonic_raw_ns() {
 }
 }  // namespace
 
-std::int64_t wall_ns() { return monotonic_raw_ns(); }
+std::int64_t wall_ns() {
+  return monotonic_raw_ns();
+}
 
 MonotonicClock::MonotonicClock(bool start_at_zero)
     : offset_ns_(start_at_zero ? monotonic_raw_ns() : 0) {}
 
-std::int64_t MonotonicClock::now_ns() const { return monotonic_raw_ns() - offset_ns_; }
+std::int64_t MonotonicClock::now_ns() const {
+  return monotonic_raw_ns() - offset_ns_;
+}
 
 void MonotonicClock::sleep_until(std::int64_t t_ns) {
   const std::int64_t abs_ns = t_ns + offset_ns_;

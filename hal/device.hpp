@@ -14,10 +14,14 @@ enum class Health : std::uint8_t { unconfigured, inactive, active, fault };
 
 constexpr std::string_view to_string(Health h) {
   switch (h) {
-    case Health::unconfigured: return "unconfigured";
-    case Health::inactive: return "inactive";
-    case Health::active: return "active";
-    case Health::fault: return "fault";
+    case Health::unconfigured:
+      return "unconfigured";
+    case Health::inactive:
+      return "inactive";
+    case Health::active:
+      return "active";
+    case Health::fault:
+      return "fault";
   }
   return "?";
 }
@@ -25,8 +29,8 @@ constexpr std::string_view to_string(Health h) {
 // Fixed-size so that status can be copied on the real-time path.
 struct DeviceStatus {
   Health health = Health::unconfigured;
-  std::uint32_t fault_code = 0;  // backend-specific (e.g. a CiA 402 EMCY code); 0 = none
-  std::uint64_t errors = 0;      // count of recoverable errors since start (bad frames, ...)
+  std::uint32_t fault_code = 0;   // backend-specific (e.g. a CiA 402 EMCY code); 0 = none
+  std::uint64_t errors = 0;       // count of recoverable errors since start (bad frames, ...)
   std::array<char, 96> detail{};  // human-readable, NUL-terminated
 
   void set_detail(std::string_view text) {

@@ -9,7 +9,7 @@ namespace nearfar::hal {
 enum class DriveState : std::uint8_t { disabled, enabled, quick_stop, fault };
 
 struct WheelCommand {
-  double left_mps = 0.0;   // wheel surface speed, + forward
+  double left_mps = 0.0;  // wheel surface speed, + forward
   double right_mps = 0.0;
   std::int64_t stamp_ns = 0;  // when the command was computed
 };

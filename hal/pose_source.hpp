@@ -11,7 +11,7 @@ namespace nearfar::hal {
 struct PoseEstimate {
   std::int64_t stamp_ns = 0;
   Pose2 pose;
-  double sigma_xy_m = 0.0;     // the source's own 1-sigma claim
+  double sigma_xy_m = 0.0;  // the source's own 1-sigma claim
   double sigma_yaw_rad = 0.0;
   std::uint64_t seq = 0;
 };

@@ -10,8 +10,8 @@ namespace nearfar::hal {
 
 // A rectified stereo pair. The buffers are allocated once (at configure) and reused.
 struct StereoFrame {
-  cv::Mat left;   // CV_8UC3 BGR, rectified
-  cv::Mat right;  // same size and type
+  cv::Mat left;                     // CV_8UC3 BGR, rectified
+  cv::Mat right;                    // same size and type
   std::int64_t left_stamp_ns = 0;   // mid-exposure, on the Clock's timeline
   std::int64_t right_stamp_ns = 0;  // |left - right| is the pair skew
   std::uint64_t seq = 0;            // increments per delivered pair; gaps = dropped frames

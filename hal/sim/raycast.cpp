@@ -274,7 +274,7 @@ bool intersect_terrain(const HeightField& terrain, const Ray& ray, float t_max, 
   }
   // Refine inside [t_prev (above), t (below)].
   float ta = t_prev, ga = g_prev, tb = t, gb = g;
-  if (gb <= 0.f) {
+  if (gb < 0.f && ga > 0.f) {
     for (int i = 0; i < 12; ++i) {
       const float tm = ta + (tb - ta) * ga / (ga - gb);
       const float gm = gap(tm);
@@ -292,7 +292,7 @@ bool intersect_terrain(const HeightField& terrain, const Ray& ray, float t_max, 
     }
     t = 0.5f * (ta + tb);
   } else {
-    t = ta;
+    t = gb <= 0.f ? tb : ta;  // landed exactly on the surface, or converged from above
   }
   if (t >= t_max) return false;
   hit.t = t;

@@ -43,7 +43,7 @@ class PrimitiveIndex {
 };
 
 // Nearest hit of the ray against terrain and all `candidates` (indices into world.primitives).
-bool raycast(const World& world, const std::vector<int>& candidates, const Ray& ray,
-             float t_max, Hit& hit);
+bool raycast(const World& world, const std::vector<int>& candidates, const Ray& ray, float t_max,
+             Hit& hit);
 
 }  // namespace nearfar::sim

@@ -220,6 +220,7 @@ void StereoRenderer::render_view(const CameraPose& cam, cv::Mat& bgr, cv::Mat* d
           gi = (gi + gstride) & gmask;
           auto encode = [&](float lin) {
             const float x = std::clamp((lin * exposure + n) * gscale, 0.f, gscale * kGammaMax);
+            if (!(x >= 0.f)) return gamma_[0];  // NaN: never index with it
             return gamma_[static_cast<std::size_t>(x)];
           };
           std::uint8_t* px = row + 3 * u;

@@ -14,18 +14,18 @@
 namespace nearfar::sim {
 
 struct CameraParams {
-  int width = 320, height = 240;   // 160x120 ... 640x480
-  double hfov_deg = 66.0;          // horizontal field of view (fx follows from it)
+  int width = 320, height = 240;  // 160x120 ... 640x480
+  double hfov_deg = 66.0;         // horizontal field of view (fx follows from it)
   double baseline_m = 0.12;
-  double mount_x_m = 0.3;          // rig centre, robot frame
+  double mount_x_m = 0.3;  // rig centre, robot frame
   double mount_y_m = 0.0;
-  double height_m = 1.0;           // optical centres above the ground under the robot
-  double pitch_deg = 12.0;         // down
+  double height_m = 1.0;    // optical centres above the ground under the robot
+  double pitch_deg = 12.0;  // down
   double fps = 15.0;
-  double noise_sigma = 1.0;        // sensor noise, 8-bit grey levels
-  double exposure_jitter = 0.0;    // per-frame relative gain change (auto-exposure hunting)
-  double gain_mismatch = 0.0;      // right camera gain relative to left, minus 1
-  double max_range_m = 150.0;      // beyond: sky / haze
+  double noise_sigma = 1.0;      // sensor noise, 8-bit grey levels
+  double exposure_jitter = 0.0;  // per-frame relative gain change (auto-exposure hunting)
+  double gain_mismatch = 0.0;    // right camera gain relative to left, minus 1
+  double max_range_m = 150.0;    // beyond: sky / haze
 
   StereoCalibration calibration() const;
 };
@@ -49,8 +49,8 @@ class StereoRenderer {
   // Renders both views. left/right: CV_8UC3 BGR of the configured size (allocated if needed);
   // depth_mm (optional): CV_16UC1, depth along the left optical axis in mm, 0 = nothing.
   // gain: exposure multipliers per view; noise_seed: seeds the sensor noise of this frame.
-  void render(const Pose2& robot, cv::Mat& left, cv::Mat& right, cv::Mat* depth_mm,
-              float gain_left, float gain_right, float noise_sigma, std::uint64_t noise_seed);
+  void render(const Pose2& robot, cv::Mat& left, cv::Mat& right, cv::Mat* depth_mm, float gain_left,
+              float gain_right, float noise_sigma, std::uint64_t noise_seed);
 
   // One view from an explicit camera pose (tests, the right view).
   void render_view(const CameraPose& cam, cv::Mat& bgr, cv::Mat* depth_mm, float gain,

@@ -62,13 +62,25 @@ class SimDevice {
   bool latched_ = false;
 };
 
-#define NEARFAR_SIM_LIFECYCLE                                    \
-  std::string_view name() const override { return name_; }      \
-  bool configure() override { return do_configure(); }          \
-  bool activate() override { return do_activate(); }            \
-  void deactivate() override { do_deactivate(); }               \
-  bool recover() override { return do_recover(); }              \
-  hal::DeviceStatus status() const override { return make_status(); }
+#define NEARFAR_SIM_LIFECYCLE                 \
+  std::string_view name() const override {    \
+    return name_;                             \
+  }                                           \
+  bool configure() override {                 \
+    return do_configure();                    \
+  }                                           \
+  bool activate() override {                  \
+    return do_activate();                     \
+  }                                           \
+  void deactivate() override {                \
+    do_deactivate();                          \
+  }                                           \
+  bool recover() override {                   \
+    return do_recover();                      \
+  }                                           \
+  hal::DeviceStatus status() const override { \
+    return make_status();                     \
+  }
 
 class SimCamera final : public hal::StereoCamera, SimDevice {
  public:

@@ -361,7 +361,7 @@ class Impl final : public SimRobot {
   Pose2 pose_;
   std::deque<std::pair<std::int64_t, Pose2>> history_;
   std::vector<int> scratch_;
-  bool in_contact_ = false;  // the bumper is touching something
+  bool in_contact_ = false;    // the bumper is touching something
   double since_bump_m_ = 1e9;  // free travel since the last bump
   std::uint64_t presses_ = 0;
   double gain_ = 1.0;

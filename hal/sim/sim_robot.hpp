@@ -22,13 +22,13 @@
 #include "hal/drive_base.hpp"
 #include "hal/pose_source.hpp"
 #include "hal/range_scanner.hpp"
-#include "hal/stereo_camera.hpp"
 #include "hal/sim/collision.hpp"
 #include "hal/sim/drive_model.hpp"
 #include "hal/sim/laser_model.hpp"
 #include "hal/sim/pose_model.hpp"
 #include "hal/sim/renderer.hpp"
 #include "hal/sim/world.hpp"
+#include "hal/stereo_camera.hpp"
 
 namespace nearfar::sim {
 

@@ -1,7 +1,8 @@
 #pragma once
 // The simulated world: terrain, materials, obstacles, named regions, lighting and the fault
-// schedule, as loaded from a world file (hal/sim/worlds/*.yaml; format in hal/sim/worlds/README.md).
-// Everything is in the world frame, REP-103 (x east-ish/forward at start, y left, z up), metres.
+// schedule, as loaded from a world file (hal/sim/worlds/*.yaml; format in
+// hal/sim/worlds/README.md). Everything is in the world frame, REP-103 (x east-ish/forward at
+// start, y left, z up), metres.
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -68,8 +69,8 @@ enum class Shape : std::uint8_t {
 
 struct Primitive {
   Shape shape = Shape::box;
-  V3 c;         // centre
-  V3 h;         // half extents / radii
+  V3 c;  // centre
+  V3 h;  // half extents / radii
   float yaw = 0.f, cos_yaw = 1.f, sin_yaw = 0.f;
   std::uint8_t material = 0;
   float density = 1.f;
@@ -93,18 +94,18 @@ struct Region {
   Type type = Type::circle;
   std::vector<Vec2> points;  // circle: centre; polygon: vertices; line: two end points
   double radius = 0.0;
-  bool contains(Vec2 p) const;              // circle and polygon
-  bool crossed(Vec2 from, Vec2 to) const;   // line: the segment from→to crosses it
+  bool contains(Vec2 p) const;             // circle and polygon
+  bool crossed(Vec2 from, Vec2 to) const;  // line: the segment from→to crosses it
 };
 
 struct Lighting {
-  float sun_azimuth_deg = 135.f;   // from +x towards +y
+  float sun_azimuth_deg = 135.f;  // from +x towards +y
   float sun_elevation_deg = 45.f;
-  float sun = 0.8f;                // direct intensity
+  float sun = 0.8f;  // direct intensity
   float ambient = 0.35f;
   V3 sky_horizon{0.75f, 0.8f, 0.85f};
   V3 sky_zenith{0.35f, 0.5f, 0.8f};
-  float exposure = 1.0f;           // global gain applied by the camera
+  float exposure = 1.0f;  // global gain applied by the camera
 };
 
 // A scheduled fault on one simulated device (see hal/sim/faults.hpp for the kinds).

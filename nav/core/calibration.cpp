@@ -41,8 +41,7 @@ StereoCalibration read_calibration(const std::string& path) {
   c.height = static_cast<int>(number("image_height", true, 0));
   cv::Mat K;
   fs["K"] >> K;
-  if (K.rows != 3 || K.cols != 3)
-    throw std::runtime_error(path + ": key 'K' must be a 3x3 matrix");
+  if (K.rows != 3 || K.cols != 3) throw std::runtime_error(path + ": key 'K' must be a 3x3 matrix");
   K.convertTo(K, CV_64F);
   c.fx = K.at<double>(0, 0);
   c.fy = K.at<double>(1, 1);

@@ -10,7 +10,7 @@ struct StereoCalibration {
   double baseline_m = 0.12;                       // left camera to right camera
   // Mount of the left camera's optical centre on the robot (robot frame, REP-103).
   double mount_x_m = 0.0, mount_y_m = 0.06;
-  double camera_height_m = 1.0;  // above the ground under the robot
+  double camera_height_m = 1.0;   // above the ground under the robot
   double camera_pitch_deg = 0.0;  // positive = looking down
 
   double disparity_px(double depth_m) const { return fx * baseline_m / depth_m; }

@@ -7,8 +7,12 @@
 namespace nearfar {
 
 inline constexpr double kPi = 3.14159265358979323846;
-inline constexpr double deg2rad(double d) { return d * kPi / 180.0; }
-inline constexpr double rad2deg(double r) { return r * 180.0 / kPi; }
+inline constexpr double deg2rad(double d) {
+  return d * kPi / 180.0;
+}
+inline constexpr double rad2deg(double r) {
+  return r * 180.0 / kPi;
+}
 // Wraps an angle to (-pi, pi].
 inline double wrap_angle(double a) {
   a = std::fmod(a + kPi, 2.0 * kPi);

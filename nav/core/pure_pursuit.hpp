@@ -11,13 +11,13 @@
 namespace nearfar {
 
 struct PursuitResult {
-  double curvature = 0.0;   // 1/m, + = left
+  double curvature = 0.0;    // 1/m, + = left
   double remaining_m = 0.0;  // along the path from the projection to the end
-  std::size_t segment = 0;  // segment the robot is on (monotonic when `from_segment` is fed back)
+  std::size_t segment = 0;   // segment the robot is on (monotonic when `from_segment` is fed back)
 };
 
-inline PursuitResult pure_pursuit(const std::vector<Vec2>& path, const Pose2& pose, double lookahead,
-                                  std::size_t from_segment = 0) {
+inline PursuitResult pure_pursuit(const std::vector<Vec2>& path, const Pose2& pose,
+                                  double lookahead, std::size_t from_segment = 0) {
   PursuitResult r;
   if (path.size() < 2) return r;
   // Projection onto the path, searching forward from the last segment so loops don't confuse it.
@@ -26,7 +26,8 @@ inline PursuitResult pure_pursuit(const std::vector<Vec2>& path, const Pose2& po
   for (std::size_t i = from_segment; i + 1 < path.size() && i < from_segment + 8; ++i) {
     const Vec2 a = path[i], b = path[i + 1];
     const double dx = b.x - a.x, dy = b.y - a.y, len2 = dx * dx + dy * dy;
-    const double k = len2 > 0 ? std::clamp(((pose.x - a.x) * dx + (pose.y - a.y) * dy) / len2, 0.0, 1.0) : 0.0;
+    const double k =
+        len2 > 0 ? std::clamp(((pose.x - a.x) * dx + (pose.y - a.y) * dy) / len2, 0.0, 1.0) : 0.0;
     const double d = std::hypot(a.x + k * dx - pose.x, a.y + k * dy - pose.y);
     if (d < best) {
       best = d;
@@ -44,7 +45,8 @@ inline PursuitResult pure_pursuit(const std::vector<Vec2>& path, const Pose2& po
     remaining += len;
     if (!found && left <= len && len > 0) {
       const double k = left / len;
-      target = {path[i].x + k * (path[i + 1].x - path[i].x), path[i].y + k * (path[i + 1].y - path[i].y)};
+      target = {path[i].x + k * (path[i + 1].x - path[i].x),
+                path[i].y + k * (path[i + 1].y - path[i].y)};
       found = true;
     }
     left -= len;

@@ -46,7 +46,7 @@ class Node {
   bool is_scalar() const { return kind_ == Kind::scalar; }
   bool is_sequence() const { return kind_ == Kind::sequence; }
   bool is_mapping() const { return kind_ == Kind::mapping; }
-  int line() const { return line_; }               // 1-based; 0 for a node with no origin
+  int line() const { return line_; }                 // 1-based; 0 for a node with no origin
   const std::string& path() const { return path_; }  // "obstacles[3].size"; "" for the root
   const std::string& file() const;
   const std::string& tag() const { return tag_; }  // "" or e.g. "!!opencv-matrix"

@@ -18,7 +18,8 @@ using namespace nearfar::sim;
 namespace {
 
 const World& course1() {
-  static const World w = load_world(std::string(NEARFAR_SOURCE_DIR) + "/hal/sim/worlds/course1.yaml");
+  static const World w =
+      load_world(std::string(NEARFAR_SOURCE_DIR) + "/hal/sim/worlds/course1.yaml");
   return w;
 }
 

@@ -42,7 +42,8 @@ std::string slurp(const fs::path& p) {
 }
 
 fs::path temp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("nearfar_hil_" + name + "_" + std::to_string(getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("nearfar_hil_" + name + "_" + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -62,7 +63,8 @@ fs::path small_config(const fs::path& dir) {
 
 TEST(Nearfard, DrivesTheFieldRouteToTheGoal) {
   const fs::path d = temp_dir("field");
-  const Result r = run("--world field --config " + small_config(d).string() + " --out " + d.string());
+  const Result r =
+      run("--world field --config " + small_config(d).string() + " --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("finished"), std::string::npos) << r.output;
   const std::string js = slurp(d / "summary.json");
@@ -79,8 +81,8 @@ TEST(Nearfard, DumpWritesFramesDepthCalibrationAndOverview) {
     char name[32];
     std::snprintf(name, sizeof name, "%06d_", i);
     const cv::Mat left = cv::imread((d / "frames" / (std::string(name) + "left.png")).string());
-    const cv::Mat depth =
-        cv::imread((d / "frames" / (std::string(name) + "depth_mm.png")).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat depth = cv::imread((d / "frames" / (std::string(name) + "depth_mm.png")).string(),
+                                     cv::IMREAD_UNCHANGED);
     ASSERT_EQ(left.cols, 320);
     ASSERT_EQ(depth.type(), CV_16UC1);
     EXPECT_TRUE(fs::exists(d / "frames" / (std::string(name) + "right.png")));
@@ -96,7 +98,8 @@ TEST(Nearfard, DumpWritesFramesDepthCalibrationAndOverview) {
 TEST(Nearfard, BadWorldFileNamesFileLineAndKeyAndExits2) {
   const fs::path d = temp_dir("badworld");
   const fs::path w = d / "broken.yaml";
-  std::ofstream(w) << "name: broken\nterrain:\n  origin: [0, 0]\n  size: [10, 10]\n  resolutoin: 0.5\n";
+  std::ofstream(w)
+      << "name: broken\nterrain:\n  origin: [0, 0]\n  size: [10, 10]\n  resolutoin: 0.5\n";
   const Result r = run("--world " + w.string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find(w.string() + ":5: terrain.resolutoin"), std::string::npos) << r.output;

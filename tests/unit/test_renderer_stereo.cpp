@@ -29,8 +29,8 @@ Agreement sgbm_vs_truth(const World& world, const Pose2& pose, int width, int he
   cv::cvtColor(left, gl, cv::COLOR_BGR2GRAY);
   cv::cvtColor(right, gr, cv::COLOR_BGR2GRAY);
   const int num_disp = 64, block = 5;
-  auto sgbm = cv::StereoSGBM::create(0, num_disp, block, 8 * block * block, 32 * block * block, 1, 0,
-                                     10, 100, 2, cv::StereoSGBM::MODE_SGBM_3WAY);
+  auto sgbm = cv::StereoSGBM::create(0, num_disp, block, 8 * block * block, 32 * block * block, 1,
+                                     0, 10, 100, 2, cv::StereoSGBM::MODE_SGBM_3WAY);
   sgbm->compute(gl, gr, disp16);
   const double fb = r.calibration().fx * r.calibration().baseline_m;
   Agreement a;

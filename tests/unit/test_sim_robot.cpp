@@ -25,7 +25,7 @@ SimRobotParams small_params(std::uint64_t seed = 1) {
 
 void activate_all(SimRobot& r) {
   for (hal::Device* d : std::initializer_list<hal::Device*>{&r.camera(), &r.laser(), &r.drive(),
-                                                              &r.pose(), &r.bumper()})
+                                                            &r.pose(), &r.bumper()})
     ASSERT_TRUE(d->activate()) << d->name();
 }
 
@@ -38,7 +38,8 @@ std::uint64_t drive_and_digest(SimRobot& r, double speed, double seconds, int* f
   auto mix = [&](const cv::Mat& m) {
     for (int y = 0; y < m.rows; ++y) {
       const std::uint8_t* p = m.ptr<std::uint8_t>(y);
-      for (std::size_t i = 0; i < m.cols * m.elemSize(); ++i) digest = (digest ^ p[i]) * 1099511628211ull;
+      for (std::size_t i = 0; i < m.cols * m.elemSize(); ++i)
+        digest = (digest ^ p[i]) * 1099511628211ull;
     }
   };
   int n = 0;
@@ -50,7 +51,8 @@ std::uint64_t drive_and_digest(SimRobot& r, double speed, double seconds, int* f
       ++n;
     }
     if (r.laser().read_latest(scan))
-      for (int i = 0; i < scan.count; ++i) digest = (digest ^ static_cast<std::uint64_t>(scan.ranges[i] * 1000)) * 1099511628211ull;
+      for (int i = 0; i < scan.count; ++i)
+        digest = (digest ^ static_cast<std::uint64_t>(scan.ranges[i] * 1000)) * 1099511628211ull;
     r.drive().command({speed, speed, t});
   }
   if (frames) *frames = n;

@@ -20,12 +20,12 @@ terrain:
   size: [125, 75]          # x -15..110, y -40..35: goal at x=100 with margin
   resolution: 0.5
   hills:                   # gentle rises, mostly off the road; none steeper than ~10 %
-    - {at: [30, -24], radius: 9, height: 1.5}    # south of the right bend
-    - {at: [58, 20], radius: 14, height: 2.5}    # behind (north of) the building
-    - {at: [85, -20], radius: 12, height: 1.8}
-    - {at: [8, 14], radius: 8, height: 1.0}
+    - {at: [30, -24], radius: 10, height: 1.0}    # south of the right bend
+    - {at: [58, 20], radius: 14, height: 1.2}    # behind (north of) the building
+    - {at: [85, -20], radius: 12, height: 1.0}
+    - {at: [8, 14], radius: 8, height: 0.7}
     - {at: [70, -3], radius: 10, height: 0.6}    # the road climbs a little towards the goal
-  roughness: {amplitude: 0.07, wavelength: 5}
+  roughness: {amplitude: 0.06, wavelength: 5}
   material: grass
 surfaces:
   # The gravel road from the start to the goal (painted first: the dirt track covers the
@@ -68,23 +68,23 @@ obstacles:
     density: 0.55
   - type: tree_row
     name: north_edge
-    path: [[-8, 5.5], [6, 5.3], [14, 5.6], [20, 7.0], [26, 7.9], [32, 8.6], [37, 9.0]]
-    spacing: 3.5
+    path: [[-4, 5.5], [6, 5.3], [14, 5.6], [20, 7.0], [26, 7.9], [32, 8.6], [37, 9.0]]
+    spacing: 5.5
     jitter: 0.5
     trunk_radius: 0.25
-    height: 8
-    crown_radius: 2.5
-    crown_height: 4
+    height: 7
+    crown_radius: 2.3
+    crown_height: 3.5
   # --- the wooded wedge between the branches (fork to building) ---
   - type: tree_row
     name: wedge_trees
     path: [[24.5, -3.2], [29, -4.0], [34, -4.6], [37, -5.6], [46, -6.5], [54, -6.3], [62, -5.2]]
-    spacing: 3.5
+    spacing: 5.5
     jitter: 0.4
     trunk_radius: 0.3
-    height: 9
-    crown_radius: 2.8
-    crown_height: 4.5
+    height: 8
+    crown_radius: 2.6
+    crown_height: 4
   - type: scrub                       # the wedge's edge along the road: thinner, with gaps
     name: wedge_scrub
     path: [[26, -3.6], [28, -4.8], [30.9, -6.1], [34, -6.8], [37.1, -7.2], [40.3, -7.4]]
@@ -98,15 +98,15 @@ obstacles:
   # --- south / west side of the road: a loose row of trees and two scrub patches ---
   - type: tree_row
     name: south_edge
-    path: [[-8, -5], [8.5, -4.8], [12.5, -5], [16.1, -6.6], [19.5, -8.9], [22.9, -11.1],
+    path: [[-4, -5], [8.5, -4.8], [12.5, -5], [16.1, -6.6], [19.5, -8.9], [22.9, -11.1],
            [26.7, -13.1], [30.8, -14.3], [34.9, -15], [39.1, -15.4], [47.2, -15.3],
            [55.4, -14.6], [63.5, -13], [71.6, -11], [79.5, -8.8], [87.3, -6.8], [95.7, -5.4]]
-    spacing: 6
+    spacing: 9
     jitter: 0.5
     trunk_radius: 0.25
-    height: 7
-    crown_radius: 2.2
-    crown_height: 3.5
+    height: 6.5
+    crown_radius: 2.1
+    crown_height: 3.2
   - {type: scrub, name: scrub_bend, path: [[18.3, -6.2], [20.7, -7.9], [23.2, -9.6]], spacing: 1.5,
      radius: 0.7, height: 1.1, density: 0.4}
   - {type: scrub, name: scrub_after_finish, path: [[32, -13.1], [35.1, -13.6], [38.1, -13.9],
@@ -115,7 +115,7 @@ obstacles:
   - type: tree_row
     name: far_north_edge
     path: [[66, -2.2], [72.6, -0.5], [80.5, 1.5], [88.5, 3.4], [96.7, 4.6]]
-    spacing: 7
+    spacing: 9
     trunk_radius: 0.25
     height: 7
     crown_radius: 2.3
@@ -126,8 +126,8 @@ obstacles:
   # --- background woods (scenery for the long-range camera) ---
   - type: tree_row
     name: woods_north
-    path: [[-5, 12], [15, 13], [35, 15], [65, 12], [80, 10], [98, 9]]
-    spacing: 7
+    path: [[0, 12], [15, 13], [35, 15], [65, 12], [80, 10], [98, 9]]
+    spacing: 16
     jitter: 1.5
     trunk_radius: 0.3
     height: 10
@@ -135,8 +135,8 @@ obstacles:
     crown_height: 5
   - type: tree_row
     name: woods_south
-    path: [[-5, -14], [20, -21], [45, -22], [70, -20], [95, -14]]
-    spacing: 8
+    path: [[0, -14], [20, -21], [45, -22], [70, -20], [95, -14]]
+    spacing: 16
     jitter: 1.5
     trunk_radius: 0.3
     height: 9
