@@ -123,21 +123,37 @@ void StereoRenderer::bin_primitives(const CameraPose& cam) {
   for (int i : near_) {
     const Primitive& p = world_.primitives[static_cast<std::size_t>(i)];
     const V3 q = p.c - cam.origin;
-    const float xc = dot(q, cam.x), yc = dot(q, cam.y), zc = dot(q, cam.z);
+    const float zc = dot(q, cam.z);
     const float rad = bounding_radius(p);
     if (zc + rad < 0.01f || zc - rad > static_cast<float>(r)) continue;
     int u0 = 0, u1 = w - 1, v0 = 0, v1 = h - 1;
-    if (zc - rad > 0.05f) {
-      // Conservative image box of the bounding sphere.
-      const float zn = zc - rad, zf = zc + rad;
-      const float ua = std::min((xc - rad) / zn, (xc - rad) / zf),
-                  ub = std::max((xc + rad) / zn, (xc + rad) / zf);
-      const float va = std::min((yc - rad) / zn, (yc - rad) / zf),
-                  vb = std::max((yc + rad) / zn, (yc + rad) / zf);
-      u0 = static_cast<int>(std::floor(cx + fx * ua));
-      u1 = static_cast<int>(std::ceil(cx + fx * ub));
-      v0 = static_cast<int>(std::floor(cyy + fy * va));
-      v1 = static_cast<int>(std::ceil(cyy + fy * vb));
+    // Image box of the primitive's axis-aligned bounding box: much tighter than its bounding
+    // sphere for tall thin things (trunks, legs), which matters because every pixel of a tile
+    // tests every primitive binned to it.
+    const V3 e = p.shape == Shape::box
+                     ? V3{std::fabs(p.cos_yaw) * p.h.x + std::fabs(p.sin_yaw) * p.h.y,
+                          std::fabs(p.sin_yaw) * p.h.x + std::fabs(p.cos_yaw) * p.h.y, p.h.z}
+                     : p.h;
+    float ua = INFINITY, ub = -INFINITY, va = INFINITY, vb = -INFINITY;
+    bool all_in_front = true;
+    for (int k = 0; k < 8 && all_in_front; ++k) {
+      const V3 corner = q + V3{(k & 1) ? e.x : -e.x, (k & 2) ? e.y : -e.y, (k & 4) ? e.z : -e.z};
+      const float z = dot(corner, cam.z);
+      if (z < 0.05f) {
+        all_in_front = false;
+        break;
+      }
+      const float iz = 1.f / z;
+      ua = std::min(ua, dot(corner, cam.x) * iz);
+      ub = std::max(ub, dot(corner, cam.x) * iz);
+      va = std::min(va, dot(corner, cam.y) * iz);
+      vb = std::max(vb, dot(corner, cam.y) * iz);
+    }
+    if (all_in_front) {
+      u0 = static_cast<int>(std::floor(cx + fx * ua)) - 1;
+      u1 = static_cast<int>(std::ceil(cx + fx * ub)) + 1;
+      v0 = static_cast<int>(std::floor(cyy + fy * va)) - 1;
+      v1 = static_cast<int>(std::ceil(cyy + fy * vb)) + 1;
       if (u1 < 0 || v1 < 0 || u0 >= w || v0 >= h) continue;
       u0 = std::max(u0, 0);
       v0 = std::max(v0, 0);
