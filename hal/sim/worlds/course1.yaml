@@ -1,10 +1,10 @@
-# Course 1 of Hadsell et al., "Online learning for offroad robots" (sec. 7, Fig. 4): a Y-shaped
-# path with a dead end. The robot starts on a dirt track facing a goal 100 m away. After ~14 m
-# the track forks:
-#   - LEFT: the dirt track carries on almost straight (+6 deg), i.e. the way the straight line to
-#     the goal points, but after ~30 m it ends at the west face of a large building (25 x 15 x 8
-#     m) that fills the line of sight. Dense scrub and trees close both of its sides for the last
-#     15 m, so the only way out is back to the fork (region `dead_end`).
+# Course 1 of Hadsell et al., "A multi-range vision strategy for autonomous offroad navigation"
+# (sec. 7, Figs. 4-7): a Y-shaped path with a dead end. The robot starts on a dirt track facing
+# a goal 100 m away. After ~14 m the track forks:
+#   - LEFT: the dirt track carries on almost straight (+6 deg), the way the straight line to the
+#     goal points, but 24 m past the fork it ends at the west face of a large building (25 x 15
+#     x 8 m) that fills the line of sight. Dense scrub and trees close both of its sides for the
+#     last 15 m, so the only way out is back to the fork (region `dead_end`).
 #   - RIGHT: a narrow (2.5 m) gravel road bends right (to y ~ -10.5) around the building and its
 #     woods, then curves back towards the goal. The runs end at the `finish` line across it,
 #     30 m along the route from the start (16 m past the fork): the paper's trained runs
@@ -12,14 +12,16 @@
 # A wooded wedge (trees + scrub) separates the branches from the fork to the building. The other
 # borders are grass with rows of trees and scrub patches, so the robot can leave the path there.
 # `route` is the gravel road's centre line to 4 m past the finish: every collidable obstacle
-# edge is >= 1.8 m from it (rows: centre offset minus radius minus jitter * sqrt 2).
+# edge is >= 2.2 m from it (rows: centre offset minus radius minus jitter * sqrt 2).
 name: course1
 seed: 11
 terrain:
   origin: [-15, -40]
   size: [125, 75]          # x -15..110, y -40..35: goal at x=100 with margin
   resolution: 0.5
-  hills:                   # gentle rises, mostly off the road; none steeper than ~10 %
+  # Gentle rises, mostly off the road, kept <= ~1.2 m: ground higher than the camera (1 m)
+  # makes the renderer march near-horizontal rays over the whole grid (2.5 m hills: +45 % time).
+  hills:
     - {at: [30, -24], radius: 10, height: 1.0}    # south of the right bend
     - {at: [58, 20], radius: 14, height: 1.2}    # behind (north of) the building
     - {at: [85, -20], radius: 12, height: 1.0}
@@ -57,10 +59,11 @@ obstacles:
     radius: 0.8
     height: 1.4
     density: 0.55
-  # North side: the same, and a close row of trees behind it up to the building.
+  # North side: the same, with a row of trees behind it (which also lines the trunk).
   - type: scrub
     name: dead_end_scrub_n
-    path: [[17.4, 3.9], [20.5, 4.4], [23.6, 4.9], [26.6, 5.3], [29.7, 5.7], [32.9, 5.9], [37.4, 6.2]]
+    path: [[17.4, 3.9], [20.5, 4.4], [23.6, 4.9], [26.6, 5.3], [29.7, 5.7], [32.9, 5.9],
+           [37.4, 6.2]]
     spacing: 1.2
     jitter: 0.2
     radius: 0.8
@@ -111,7 +114,7 @@ obstacles:
      radius: 0.7, height: 1.1, density: 0.4}
   - {type: scrub, name: scrub_after_finish, path: [[32, -13.1], [35.1, -13.6], [38.1, -13.9],
      [41.1, -14.0]], spacing: 1.5, radius: 0.7, height: 1.1, density: 0.4}
-  # --- north side of the road beyond the building, and the trees in front of the goal ---
+  # --- north side of the road beyond the building, and a few trees behind the goal ---
   - type: tree_row
     name: far_north_edge
     path: [[66, -2.2], [72.6, -0.5], [80.5, 1.5], [88.5, 3.4], [96.7, 4.6]]

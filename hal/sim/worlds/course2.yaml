@@ -1,15 +1,16 @@
-# Course 2 of Hadsell et al., "Online learning for offroad robots" (sec. 7): an L-shaped path that
-# follows an irregular border of sparse scrub. The robot starts facing +x along a worn-grass
-# trail: 31 m straight, a left turn of radius 4 m around (31, 4), then 22 m north to the goal.
+# Course 2 of Hadsell et al., "A multi-range vision strategy for autonomous offroad navigation"
+# (sec. 7, Fig. 8): an L-shaped path that follows an irregular border of sparse scrub. The robot
+# starts facing +x along a worn-grass trail: 31 m straight, a left turn of radius 4 m around
+# (31, 4), then 22 m north to the goal.
 # The scrub lines the INSIDE of the L, i.e. the side of the straight line from the start to the
 # goal, so a planner heading for the goal is always tempted to cut through it. The bushes are
 # sparse (density 0.3-0.4) with coarse 0.18-0.2 m leaves, and spaced so that neighbours barely
 # touch: stereo sees openings between and through them (a ray crosses only ~7 voxels of a
 # bush; with 0.08 m leaves the same density would be opaque), yet they are solid to the robot
-# (a bush collides over its whole ellipsoid). Behind the border a second, denser
-# row and some trees fill the inside of the L, so there is no short cut. The outside of the L
-# is open grass with a few trees.
-# `route` is the trail's centre line; every collidable edge is >= 1.5 m from it (border rows:
+# (a bush collides over its whole ellipsoid). Behind the border a second, denser row and some
+# trees fill the inside of the L, so there is no short cut. The outside of the L is open grass
+# with a few trees.
+# `route` is the trail's centre line; every collidable edge is >= 1.8 m from it (border rows:
 # centre offset >= 2.9 m minus radius minus jitter * sqrt 2).
 name: course2
 seed: 22
