@@ -22,7 +22,8 @@ cv::Mat render_overview(const World& world, const std::vector<Vec2>& path, doubl
                         int max_px) {
   const HeightField& tf = world.terrain;
   const double sx = (tf.nx - 1) * tf.resolution, sy = (tf.ny - 1) * tf.resolution;
-  px_per_m = std::min(px_per_m, max_px / std::max(sx, sy));
+  // Small worlds (the lab) are drawn larger so that a 1 m robot is more than a few pixels.
+  px_per_m = std::min(std::max(px_per_m, 600.0 / std::max(sx, sy)), max_px / std::max(sx, sy));
   const int w = std::max(1, static_cast<int>(sx * px_per_m)),
             h = std::max(1, static_cast<int>(sy * px_per_m));
   cv::Mat img(h, w, CV_8UC3);
@@ -86,6 +87,17 @@ cv::Mat render_overview(const World& world, const std::vector<Vec2>& path, doubl
     if (!pts.empty())
       cv::putText(img, r.name, pts[0] + cv::Point(4, -4), cv::FONT_HERSHEY_SIMPLEX, 0.45, col, 1,
                   cv::LINE_AA);
+  }
+  // The reference route, dashed, under the driven path.
+  for (std::size_t i = 0; i + 1 < world.route.size(); ++i) {
+    const Vec2 a = world.route[i], b = world.route[i + 1];
+    const double len = std::hypot(b.x - a.x, b.y - a.y);
+    for (double s0 = 0; s0 < len; s0 += 1.0) {
+      const double s1 = std::min(len, s0 + 0.5);
+      cv::line(img, to_px(a.x + (b.x - a.x) * s0 / len, a.y + (b.y - a.y) * s0 / len),
+               to_px(a.x + (b.x - a.x) * s1 / len, a.y + (b.y - a.y) * s1 / len),
+               cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+    }
   }
   if (path.size() >= 2) {
     std::vector<cv::Point> pts;

@@ -197,6 +197,38 @@ bool hit_bush(const Primitive& p, const Ray& ray, float t_min, float t_max, Hit&
   return false;
 }
 
+// Height and slope of the bilinear surface from one grid lookup, in float: the terrain marcher
+// needs both at every step, and it runs for most pixels of every frame. Matches
+// HeightField::height/gradient (clamped outside the grid, flat beyond it).
+struct TerrainSample {
+  float z, gx, gy;
+};
+inline TerrainSample sample(const HeightField& tf, float x, float y) {
+  const float inv = static_cast<float>(1.0 / tf.resolution);
+  float fx = (x - static_cast<float>(tf.origin_x)) * inv;
+  float fy = (y - static_cast<float>(tf.origin_y)) * inv;
+  const float hx = static_cast<float>(tf.nx - 1), hy = static_cast<float>(tf.ny - 1);
+  bool in_x = true, in_y = true;
+  if (!(fx > 0.f && fx < hx)) {
+    in_x = false;
+    fx = fx >= hx ? hx : 0.f;
+  }
+  if (!(fy > 0.f && fy < hy)) {
+    in_y = false;
+    fy = fy >= hy ? hy : 0.f;
+  }
+  const int ix = std::min(static_cast<int>(fx), tf.nx - 2);
+  const int iy = std::min(static_cast<int>(fy), tf.ny - 2);
+  const float tx = fx - static_cast<float>(ix), ty = fy - static_cast<float>(iy);
+  const float* row = tf.z.data() + static_cast<std::size_t>(iy) * tf.nx + ix;
+  const float z00 = row[0], z10 = row[1], z01 = row[tf.nx], z11 = row[tf.nx + 1];
+  const float a = z00 + (z10 - z00) * tx, b = z01 + (z11 - z01) * tx;
+  TerrainSample r{a + (b - a) * ty, 0.f, 0.f};
+  if (in_x) r.gx = ((z10 - z00) * (1.f - ty) + (z11 - z01) * ty) * inv;
+  if (in_y) r.gy = ((z01 - z00) * (1.f - tx) + (z11 - z10) * tx) * inv;
+  return r;
+}
+
 }  // namespace
 
 void HeightField::update_bounds() {
@@ -235,6 +267,7 @@ bool intersect(const Primitive& prim, const Ray& ray, float t_min, float t_max, 
 // (|grad| <= max_slope), accelerated by Newton steps on the local slope; an overshoot is caught
 // by the sign of the gap and refined by regula falsi.
 bool intersect_terrain(const HeightField& terrain, const Ray& ray, float t_max, Hit& hit) {
+  if (terrain.nx < 2 || terrain.ny < 2) return false;
   const V3 o = ray.o, d = ray.d;
   const float dxy = std::sqrt(d.x * d.x + d.y * d.y);
   float t = 0.f;
@@ -244,25 +277,29 @@ bool intersect_terrain(const HeightField& terrain, const Ray& ray, float t_max, 
   }
   const float bound = terrain.max_slope * dxy - d.z;  // fastest possible closing rate
   auto gap = [&](float tt) {
-    return o.z + tt * d.z - terrain.height(o.x + tt * d.x, o.y + tt * d.y);
+    return o.z + tt * d.z - sample(terrain, o.x + tt * d.x, o.y + tt * d.y).z;
   };
-  float g = gap(t);
+  TerrainSample s = sample(terrain, o.x + t * d.x, o.y + t * d.y);
+  float g = o.z + t * d.z - s.z;
   if (g <= 0.f) {
     if (t <= 0.f) return false;  // origin under the surface: nothing sensible to see
     g = 0.f;  // entered the height band at or below the surface: the hit is right here
   }
+  if (bound <= 1e-7f && g >= 1e-4f) return false;  // never closes in on the surface
   float t_prev = t, g_prev = g;
   for (int i = 0; i < 96 && g >= 1e-4f; ++i) {
-    if (bound <= 1e-7f) return false;
     const float safe = g / bound;
     float step = safe;
-    const Vec2 gr = terrain.gradient(o.x + t * d.x, o.y + t * d.y);
-    const float rate = d.z - static_cast<float>(gr.x * d.x + gr.y * d.y);
+    const float rate = d.z - (s.gx * d.x + s.gy * d.y);
     if (rate < 0.f) step = std::max(safe, std::min(g / -rate, 8.f * safe + 2.f));
     t_prev = t;
     g_prev = g;
     t += step;
-    g = gap(t);
+    const float z = o.z + t * d.z;
+    // Rising above everything the terrain holds: it can never be reached again.
+    if (d.z >= 0.f && z > terrain.max_z) return false;
+    s = sample(terrain, o.x + t * d.x, o.y + t * d.y);
+    g = z - s.z;
     if (g <= 0.f) break;
     if (t >= t_max) return false;
     if (g < 1e-4f) {

@@ -117,6 +117,13 @@ void StereoRenderer::bin_primitives(const CameraPose& cam) {
   near_.clear();
   const double r = params_.max_range_m;
   index_.query(cam.origin.x - r, cam.origin.y - r, cam.origin.x + r, cam.origin.y + r, near_);
+  // Nearest first in every tile: the first hit shortens the ray for all the others (and cuts a
+  // hidden bush's voxel walk short).
+  std::sort(near_.begin(), near_.end(), [&](int a, int b) {
+    const V3 da = world_.primitives[static_cast<std::size_t>(a)].c - cam.origin;
+    const V3 db = world_.primitives[static_cast<std::size_t>(b)].c - cam.origin;
+    return dot(da, da) < dot(db, db);
+  });
   const float fx = static_cast<float>(calib_.fx), fy = static_cast<float>(calib_.fy);
   const float cx = static_cast<float>(calib_.cx), cyy = static_cast<float>(calib_.cy);
   const int w = calib_.width, h = calib_.height;
@@ -134,32 +141,41 @@ void StereoRenderer::bin_primitives(const CameraPose& cam) {
                      ? V3{std::fabs(p.cos_yaw) * p.h.x + std::fabs(p.sin_yaw) * p.h.y,
                           std::fabs(p.sin_yaw) * p.h.x + std::fabs(p.cos_yaw) * p.h.y, p.h.z}
                      : p.h;
-    float ua = INFINITY, ub = -INFINITY, va = INFINITY, vb = -INFINITY;
-    bool all_in_front = true;
-    for (int k = 0; k < 8 && all_in_front; ++k) {
+    // Corners in camera coordinates; the box is clipped by the near plane, so that something
+    // beside or behind the camera costs only the tiles it can really cover.
+    constexpr float kNear = 0.05f;
+    V3 cc[8];
+    for (int k = 0; k < 8; ++k) {
       const V3 corner = q + V3{(k & 1) ? e.x : -e.x, (k & 2) ? e.y : -e.y, (k & 4) ? e.z : -e.z};
-      const float z = dot(corner, cam.z);
-      if (z < 0.05f) {
-        all_in_front = false;
-        break;
+      cc[k] = {dot(corner, cam.x), dot(corner, cam.y), dot(corner, cam.z)};
+    }
+    float ua = INFINITY, ub = -INFINITY, va = INFINITY, vb = -INFINITY;
+    auto add = [&](V3 c) {
+      const float iz = 1.f / c.z;
+      ua = std::min(ua, c.x * iz);
+      ub = std::max(ub, c.x * iz);
+      va = std::min(va, c.y * iz);
+      vb = std::max(vb, c.y * iz);
+    };
+    for (int k = 0; k < 8; ++k) {
+      if (cc[k].z >= kNear) add(cc[k]);
+      for (int bit = 1; bit < 8; bit <<= 1) {
+        if (k & bit) continue;
+        const V3 a = cc[k], b = cc[k | bit];
+        if ((a.z >= kNear) == (b.z >= kNear)) continue;
+        add(a + (b - a) * ((kNear - a.z) / (b.z - a.z)));  // where the edge crosses the plane
       }
-      const float iz = 1.f / z;
-      ua = std::min(ua, dot(corner, cam.x) * iz);
-      ub = std::max(ub, dot(corner, cam.x) * iz);
-      va = std::min(va, dot(corner, cam.y) * iz);
-      vb = std::max(vb, dot(corner, cam.y) * iz);
     }
-    if (all_in_front) {
-      u0 = static_cast<int>(std::floor(cx + fx * ua)) - 1;
-      u1 = static_cast<int>(std::ceil(cx + fx * ub)) + 1;
-      v0 = static_cast<int>(std::floor(cyy + fy * va)) - 1;
-      v1 = static_cast<int>(std::ceil(cyy + fy * vb)) + 1;
-      if (u1 < 0 || v1 < 0 || u0 >= w || v0 >= h) continue;
-      u0 = std::max(u0, 0);
-      v0 = std::max(v0, 0);
-      u1 = std::min(u1, w - 1);
-      v1 = std::min(v1, h - 1);
-    }
+    if (!(ua <= ub)) continue;  // wholly behind the near plane
+    u0 = static_cast<int>(std::floor(cx + fx * std::max(ua, -1e4f))) - 1;
+    u1 = static_cast<int>(std::ceil(cx + fx * std::min(ub, 1e4f))) + 1;
+    v0 = static_cast<int>(std::floor(cyy + fy * std::max(va, -1e4f))) - 1;
+    v1 = static_cast<int>(std::ceil(cyy + fy * std::min(vb, 1e4f))) + 1;
+    if (u1 < 0 || v1 < 0 || u0 >= w || v0 >= h) continue;
+    u0 = std::max(u0, 0);
+    v0 = std::max(v0, 0);
+    u1 = std::min(u1, w - 1);
+    v1 = std::min(v1, h - 1);
     for (int ty = v0 / kTile; ty <= v1 / kTile; ++ty)
       for (int tx = u0 / kTile; tx <= u1 / kTile; ++tx)
         tile_prims_[static_cast<std::size_t>(ty) * tiles_x_ + tx].push_back(i);

@@ -1,10 +1,12 @@
-// Rendering cost of the simulated stereo camera. Target: >= 30 pairs/s at 320x240 on one core.
-// Reported as absolute time and as a ratio against OpenCV StereoBM on the same frames, measured
-// in the same run (this machine is shared and noisy; the ratio is what to compare between runs).
-// On the reference machine StereoBM at 320x240 takes ~4.0 ms, so the target is ratio <= ~8.3.
+// Rendering cost of the simulated stereo camera, over poses along course 1's route. Target:
+// >= 30 pairs/s at 320x240 on one core (pairs_per_s). Each run also measures OpenCV StereoBM on
+// the same frames (stereobm_ms) and reports the ratio (x_stereobm): this machine is shared and
+// noisy, so the ratio is the figure to compare between runs and machines.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
+#include <cmath>
+#include <vector>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -42,16 +44,25 @@ void BM_RenderStereoPair(benchmark::State& state) {
   cp.height = cp.width * 3 / 4;
   StereoRenderer r(w, cp);
   cv::Mat left, right;
-  // A pose on the course looking down the road, as the robot sees it while driving.
-  const Pose2 pose = w.start;
-  r.render(pose, left, right, nullptr, 1.f, 1.f, 1.f, 1);
+  // Poses every 3 m along the course's route, heading along it: what the robot sees while
+  // driving, from open ground to the trees and scrub beside the road.
+  std::vector<Pose2> poses;
+  for (std::size_t i = 0; i + 1 < w.route.size(); ++i) {
+    const Vec2 a = w.route[i], b = w.route[i + 1];
+    const double len = std::hypot(b.x - a.x, b.y - a.y), yaw = std::atan2(b.y - a.y, b.x - a.x);
+    for (double s = 0; s < len; s += 3.0)
+      poses.push_back({a.x + (b.x - a.x) * s / len, a.y + (b.y - a.y) * s / len, yaw});
+  }
+  r.render(poses[0], left, right, nullptr, 1.f, 1.f, 1.f, 1);
   const double bm = stereo_bm_seconds(left, right);
   std::uint64_t seed = 0;
   const auto t0 = std::chrono::steady_clock::now();
   for (auto _ : state) {
-    r.render(pose, left, right, nullptr, 1.f, 1.f, 1.f, ++seed);
+    r.render(poses[seed % poses.size()], left, right, nullptr, 1.f, 1.f, 1.f, seed);
+    ++seed;
     benchmark::DoNotOptimize(left.data);
   }
+  state.counters["poses"] = static_cast<double>(poses.size());
   const double per = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
                      static_cast<double>(state.iterations());
   state.counters["pairs_per_s"] = 1.0 / per;
