@@ -32,6 +32,7 @@ endif()
 add_subdirectory(nav)
 add_subdirectory(hal)
 add_subdirectory(firmware)
+add_subdirectory(tools)
 
 if(NEARFAR_BUILD_TESTS)
   enable_testing()

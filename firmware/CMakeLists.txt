@@ -1,10 +1,15 @@
 # firmware/: the composition root. nearfar_firmware holds everything but main() so that tests
-# can drive it in-process.
-add_library(nearfar_firmware options.cpp robot_config.cpp scripted_drive.cpp report.cpp)
+# can drive it in-process. rt/alloc_counter.cpp interposes malloc, so it goes only into
+# executables that measure (nearfard), never into the library.
+file(GLOB NEARFAR_FIRMWARE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/rt/*.cpp)
+list(REMOVE_ITEM NEARFAR_FIRMWARE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/rt/alloc_counter.cpp)
+add_library(nearfar_firmware ${NEARFAR_FIRMWARE_SOURCES})
 target_include_directories(nearfar_firmware PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(nearfar_firmware PUBLIC nearfar_sim PRIVATE nearfar_warnings)
+target_link_libraries(nearfar_firmware PUBLIC nearfar_sim nearfar_nav nearfar_replay PRIVATE nearfar_warnings)
 
-add_executable(nearfard main.cpp)
+add_executable(nearfard main.cpp rt/alloc_counter.cpp)
 target_link_libraries(nearfard PRIVATE nearfar_firmware nearfar_warnings)
 install(TARGETS nearfard RUNTIME DESTINATION bin)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/hal/sim/worlds/ DESTINATION share/nearfar/worlds FILES_MATCHING PATTERN "*.yaml")

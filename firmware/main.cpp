@@ -6,11 +6,15 @@
 #include <stdexcept>
 #include <string>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "firmware/fast_drive.hpp"
 #include "firmware/options.hpp"
+#include "firmware/replay_run.hpp"
 #include "firmware/report.hpp"
 #include "firmware/robot_config.hpp"
+#include "firmware/rt/threads.hpp"
 #include "firmware/scripted_drive.hpp"
 #include "hal/sim/overview.hpp"
 #include "nav/core/yaml.hpp"
@@ -52,6 +56,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     config = firmware::load_robot_config(opt.config);
+    if (opt.hal == "replay") return firmware::replay_main(opt, config);
     world_file = sim::resolve_world(opt.world);
     world = sim::load_world(world_file);
     if (!opt.script.empty()) script = firmware::load_script(opt.script);
@@ -62,6 +67,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
+    rt::lock_memory();
+    // OpenCV's own worker pool would run at a priority nobody chose and allocate per call: the
+    // firmware's threads are the ones in firmware/rt/threads.hpp, so OpenCV runs inline.
+    cv::setNumThreads(0);
     std::vector<firmware::RunResult> runs;
     for (int i = 0; i < opt.runs; ++i) {
       sim::SimRobotParams p = config.sim;
@@ -70,7 +79,10 @@ int main(int argc, char** argv) {
       p.faults = opt.faults;
       auto robot = sim::make_sim_robot(world, p);
       if (opt.dump > 0) install_dump(*robot, opt);
-      runs.push_back(firmware::run_scripted(*robot, config, opt, script));
+      // --dump and --script use the scripted drive: they are about the sensors, not the brain.
+      const bool scripted = opt.mode == "route" || opt.dump > 0 || !script.empty();
+      runs.push_back(scripted ? firmware::run_scripted(*robot, config, opt, script)
+                              : firmware::run_fast(*robot, config, opt));
     }
     firmware::print_report(opt, world_file, runs);
     firmware::write_outputs(opt, world, runs);

@@ -22,12 +22,15 @@ T number(std::string_view opt, std::string_view text) {
 }  // namespace
 
 std::string usage() {
-  return "usage: nearfard [--hal sim] [--world NAME|FILE] [--mode route] [--config FILE]\n"
+  return "usage: nearfard [--hal sim|replay] [--log DIR] [--world NAME|FILE] [--mode fast|route]\n"
+         "                [--config FILE] [--record DIR] [--stall AT+DURATION]\n"
          "                [--script FILE] [--seed S] [--runs N] [--realtime] [--max-time SECONDS]\n"
          "                [--out DIR] [--dump N] [--fault "
          "DEVICE:KIND@START[+DURATION][,p=P][,x=M]]...\n"
-         "  --hal sim     the simulated robot (hal/sim); the only backend so far\n"
+         "  --hal sim     the simulated robot (hal/sim); --hal replay --log DIR: a recording\n"
+         "  --mode fast   FAST-OD, vehicle and global maps, ray casting + A* on rays (default)\n"
          "  --mode route  drive the world's reference route by pure pursuit on the pose source\n"
+         "  --record DIR  record every run's sensor inputs under DIR/seed_S\n"
          "  --script FILE drive timed wheel commands instead: lines 'LEFT_MPS RIGHT_MPS SECONDS'\n"
          "  --realtime    pace the simulation to the wall clock (default: lockstep, "
          "deterministic)\n"
@@ -70,13 +73,29 @@ Options parse_options(int argc, const char* const* argv) {
       o.dump = number<int>(a, value());
     else if (a == "--fault")
       o.faults.push_back(sim::parse_fault_arg(value()));
-    else
+    else if (a == "--log")
+      o.log = value();
+    else if (a == "--record")
+      o.record = value();
+    else if (a == "--stall") {
+      const std::string_view v = value();
+      const auto plus = v.find('+');
+      if (plus == std::string_view::npos)
+        throw std::invalid_argument("--stall: expected AT+DURATION in seconds, e.g. 10+0.5");
+      o.stall_at_s = number<double>(a, v.substr(0, plus));
+      o.stall_s = number<double>(a, v.substr(plus + 1));
+    } else
       throw std::invalid_argument("unknown option '" + std::string(a) + "'");
   }
-  if (o.hal != "sim")
-    throw std::invalid_argument("--hal " + o.hal + ": not available yet (this build has: sim)");
-  if (o.mode != "route")
-    throw std::invalid_argument("--mode " + o.mode + ": not available yet (this build has: route)");
+  if (o.hal != "sim" && o.hal != "replay")
+    throw std::invalid_argument("--hal " + o.hal +
+                                ": not available yet (this build has: sim, replay)");
+  if (o.hal == "replay" && o.log.empty())
+    throw std::invalid_argument("--hal replay needs --log DIR");
+  if (o.mode != "route" && o.mode != "fast")
+    throw std::invalid_argument("--mode " + o.mode +
+                                ": not available yet (this build has: fast, route; far, "
+                                "far-trained, fused and laser arrive with their issues)");
   if (o.runs < 1 || o.runs > 1000) throw std::invalid_argument("--runs: must be 1..1000");
   if (!(o.max_time_s > 0)) throw std::invalid_argument("--max-time: must be > 0");
   if (o.dump < 0) throw std::invalid_argument("--dump: must be >= 0");

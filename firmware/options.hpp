@@ -10,8 +10,11 @@
 namespace nearfar::firmware {
 
 struct Options {
-  std::string hal = "sim";     // sim (linux and replay arrive with their issues)
-  std::string mode = "route";  // route: drive the world's route (scripted path)
+  std::string hal = "sim";    // sim, or replay (a recorded log through the same pipeline)
+  std::string mode = "fast";  // fast: FAST-OD + planners; route: the scripted drive
+  std::string log;            // --hal replay: the log directory
+  std::string record;         // record every run's sensor inputs under this directory
+  double stall_at_s = -1.0, stall_s = 0.0;  // --stall AT+DURATION: freeze the loop (tests)
   std::string world = "course1";
   std::string config;  // robot config YAML ("" = built-in defaults)
   std::string script;  // a file of "left_mps right_mps seconds" lines instead of the route

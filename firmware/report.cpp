@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 #include <opencv2/imgcodecs.hpp>
@@ -31,25 +32,51 @@ double run_time(const RunResult& r) {
   return r.truth.finished ? r.truth.finish_time_s : r.truth.time_s;
 }
 
+// The numeric per-run figures, by name, in summary.json order; averaged into "mean".
+std::vector<std::pair<std::string, double>> figures(const RunResult& r) {
+  std::vector<std::pair<std::string, double>> f = {
+      {"reached_goal", r.truth.finished ? 1.0 : 0.0},
+      {"time_s", run_time(r)},
+      {"distance_m", r.truth.distance_m},
+      {"crashes", r.truth.bumps},
+      {"dead_end_entered", r.truth.dead_end_entered ? 1.0 : 0.0},
+      {"stops_commanded", static_cast<double>(r.stops_commanded)},
+      {"loop_hz", r.loop_hz},
+  };
+  if (r.has_loop) {
+    f.push_back({"deadline_misses", static_cast<double>(r.loop.deadline_misses)});
+    f.push_back({"loop_heap_allocations", static_cast<double>(r.loop.heap_allocations)});
+  }
+  return f;
+}
+
 }  // namespace
 
 void print_report(const Options& o, const std::string& world_file,
                   const std::vector<RunResult>& runs) {
+  const bool loop = !runs.empty() && runs[0].has_loop;
   std::printf("nearfard: world %s (%s), mode %s, %s\n", o.world.c_str(), world_file.c_str(),
-              o.mode.c_str(), o.realtime ? "real time" : "lockstep simulated time");
-  std::printf("%4s %6s %-8s %8s %10s %7s %8s %7s %7s %6s %7s  %s\n", "run", "seed", "finished",
-              "time_s", "distance_m", "crashes", "dead_end", "frames", "dropped", "scans", "stops",
-              "ended");
+              loop ? "fast" : "route", o.realtime ? "real time" : "lockstep simulated time");
+  std::printf("%4s %6s %-8s %8s %10s %7s %8s %7s %6s", "run", "seed", "finished", "time_s",
+              "distance_m", "crashes", "dead_end", "frames", "stops");
+  if (loop)
+    std::printf(" %7s %7s %7s %6s %6s %6s %-11s", "p50_ms", "p99_ms", "max_ms", "misses", "hz",
+                "allocs", "policy");
+  std::printf("  %s\n", "ended");
   double t = 0, d = 0, c = 0, f = 0;
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const RunResult& r = runs[i];
-    std::printf("%4zu %6llu %-8s %8.2f %10.2f %7d %8s %7llu %7llu %6llu %7llu  %s\n", i + 1,
+    std::printf("%4zu %6llu %-8s %8.2f %10.2f %7d %8s %7llu %6llu", i + 1,
                 static_cast<unsigned long long>(r.seed), r.truth.finished ? "yes" : "no",
                 run_time(r), r.truth.distance_m, r.truth.bumps,
                 r.truth.dead_end_entered ? "yes" : "no", static_cast<unsigned long long>(r.frames),
-                static_cast<unsigned long long>(r.truth.frames_dropped),
-                static_cast<unsigned long long>(r.scans),
-                static_cast<unsigned long long>(r.stops_commanded), r.end_reason.c_str());
+                static_cast<unsigned long long>(r.stops_commanded));
+    if (loop)
+      std::printf(" %7.1f %7.1f %7.1f %6llu %6.1f %6lld %-11s", r.loop.latency_p50_ms,
+                  r.loop.latency_p99_ms, r.loop.latency_max_ms,
+                  static_cast<unsigned long long>(r.loop.deadline_misses), r.loop_hz,
+                  static_cast<long long>(r.loop.heap_allocations), r.loop.sched_policy.c_str());
+    std::printf("  %s\n", r.end_reason.c_str());
     t += run_time(r);
     d += r.truth.distance_m;
     c += r.truth.bumps;
@@ -58,10 +85,13 @@ void print_report(const Options& o, const std::string& world_file,
   const double n = static_cast<double>(runs.size());
   std::printf("mean        %7.0f%% %8.2f %10.2f %7.2f\n", 100.0 * f / n, t / n, d / n, c / n);
   for (const RunResult& r : runs) {
+    const auto seed = static_cast<unsigned long long>(r.seed);
     for (const std::string& b : r.truth.bumped)
-      std::printf("  seed %llu: bumped %s\n", static_cast<unsigned long long>(r.seed), b.c_str());
-    for (const std::string& e : r.events)
-      std::printf("  seed %llu: %s\n", static_cast<unsigned long long>(r.seed), e.c_str());
+      std::printf("  seed %llu: bumped %s\n", seed, b.c_str());
+    for (const std::string& e : r.events) std::printf("  seed %llu: %s\n", seed, e.c_str());
+    if (r.has_loop && r.loop.supervisor_trips)
+      std::printf("  seed %llu: supervisor stopped the drives %llu time(s)\n", seed,
+                  static_cast<unsigned long long>(r.loop.supervisor_trips));
   }
 }
 
@@ -69,11 +99,11 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
   if (o.out.empty()) return;
   std::filesystem::create_directories(o.out);
   const std::string path = o.out + "/summary.json";
-  std::ofstream js(path);
-  if (!js) throw std::runtime_error(path + ": cannot write");
-  js << "{\"world\": " << json_string(o.world) << ", \"mode\": " << json_string(o.mode)
+  std::ostringstream js;
+  js << "{\"world\": " << json_string(o.world)
+     << ", \"mode\": " << json_string(!runs.empty() && runs[0].has_loop ? "fast" : "route")
      << ", \"realtime\": " << (o.realtime ? "true" : "false") << ", \"runs\": [";
-  double t = 0, d = 0, c = 0, de = 0, f = 0;
+  std::vector<std::pair<std::string, double>> sum;
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const RunResult& r = runs[i];
     js << (i ? ", " : "") << "{\"seed\": " << r.seed
@@ -82,26 +112,59 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
        << ", \"crashes\": " << r.truth.bumps
        << ", \"dead_end_entered\": " << (r.truth.dead_end_entered ? "true" : "false")
        << ", \"frames\": " << r.frames << ", \"frames_dropped\": " << r.truth.frames_dropped
-       << ", \"scans\": " << r.scans << ", \"stops_commanded\": " << r.stops_commanded
-       << ", \"loop_hz\": " << r.loop_hz << ", \"end_reason\": " << json_string(r.end_reason)
-       << ", \"events\": [";
+       << ", \"stops_commanded\": " << r.stops_commanded << ", \"loop_hz\": " << r.loop_hz;
+    if (r.has_loop) {
+      const LoopSummary& L = r.loop;
+      js << ", \"latency_ms\": {\"p50\": " << L.latency_p50_ms << ", \"p99\": " << L.latency_p99_ms
+         << ", \"max\": " << L.latency_max_ms << "}, \"deadline_misses\": " << L.deadline_misses
+         << ", \"stale_camera_stops\": " << L.stale_camera
+         << ", \"stale_pose_stops\": " << L.stale_pose
+         << ", \"supervisor_trips\": " << L.supervisor_trips
+         << ", \"loop_sched_policy\": " << json_string(L.sched_policy)
+         << ", \"loop_heap_allocations\": " << L.heap_allocations << ", \"stage_p99_ms\": {";
+      for (std::size_t k = 0; k < L.stage_p99_ms.size(); ++k)
+        js << (k ? ", " : "") << json_string(L.stage_p99_ms[k].first) << ": "
+           << L.stage_p99_ms[k].second;
+      js << "}";
+    }
+    js << ", \"end_reason\": " << json_string(r.end_reason) << ", \"events\": [";
     for (std::size_t k = 0; k < r.events.size(); ++k)
       js << (k ? ", " : "") << json_string(r.events[k]);
     js << "]}";
-    t += run_time(r);
-    d += r.truth.distance_m;
-    c += r.truth.bumps;
-    de += r.truth.dead_end_entered;
-    f += r.truth.finished;
-    const std::string map = o.out + "/map_" + std::to_string(r.seed) + ".png";
-    if (!cv::imwrite(map, sim::render_overview(world, r.truth.path)))
-      throw std::runtime_error(map + ": cannot write");
+    const auto f = figures(r);
+    if (sum.empty()) sum.assign(f.size(), {"", 0.0});
+    for (std::size_t k = 0; k < f.size() && k < sum.size(); ++k) {
+      sum[k].first = f[k].first;
+      sum[k].second += f[k].second;
+    }
+    if (!r.has_loop) {
+      const std::string map = o.out + "/map_" + std::to_string(r.seed) + ".png";
+      if (!cv::imwrite(map, sim::render_overview(world, r.truth.path)))
+        throw std::runtime_error(map + ": cannot write");
+    } else {
+      const std::string ov = o.out + "/overview_" + std::to_string(r.seed) + ".png";
+      if (!cv::imwrite(ov, sim::render_overview(world, r.truth.path)))
+        throw std::runtime_error(ov + ": cannot write");
+    }
   }
   const double n = static_cast<double>(runs.size());
-  js << "], \"mean\": {\"reached_goal\": " << f / n << ", \"time_s\": " << t / n
-     << ", \"distance_m\": " << d / n << ", \"crashes\": " << c / n
-     << ", \"dead_end_entered\": " << de / n << "}}\n";
-  if (!js) throw std::runtime_error(path + ": write failed");
+  js << "], \"mean\": {";
+  for (std::size_t k = 0; k < sum.size(); ++k)
+    js << (k ? ", " : "") << json_string(sum[k].first) << ": " << sum[k].second / n;
+  if (!runs.empty() && runs[0].has_loop) {
+    double p50 = 0, p99 = 0, mx = 0;
+    for (const RunResult& r : runs) {
+      p50 += r.loop.latency_p50_ms;
+      p99 += r.loop.latency_p99_ms;
+      mx += r.loop.latency_max_ms;
+    }
+    js << ", \"latency_ms\": {\"p50\": " << p50 / n << ", \"p99\": " << p99 / n
+       << ", \"max\": " << mx / n << "}";
+  }
+  js << "}}\n";
+  std::ofstream out(path);
+  out << js.str();
+  if (!out) throw std::runtime_error(path + ": cannot write");
 }
 
 }  // namespace nearfar::firmware

@@ -3,7 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "firmware/scripted_drive.hpp"
+#include "firmware/options.hpp"
+#include "firmware/run_result.hpp"
 
 namespace nearfar::firmware {
 

@@ -24,6 +24,12 @@ void integer(const yaml::Node& sec, const char* key, int& v, int lo, int hi) {
   v = static_cast<int>(d);
 }
 
+void milliseconds(const yaml::Node& sec, const char* key, std::int64_t& ns, double lo, double hi) {
+  double ms = static_cast<double>(ns) / 1e6;
+  num(sec, key, ms, lo, hi);
+  ns = static_cast<std::int64_t>(ms * 1e6);
+}
+
 }  // namespace
 
 RobotConfig load_robot_config(const std::string& path) {
@@ -32,7 +38,7 @@ RobotConfig load_robot_config(const std::string& path) {
   const yaml::Node root = yaml::load_file(path);
   if (root.is_null()) return c;
   if (!root.is_mapping()) root.fail("expected a mapping of sections");
-  root.expect_keys({"camera", "laser", "drive", "body", "sim", "control"});
+  root.expect_keys({"camera", "laser", "drive", "body", "sim", "control", "loop", "nav"});
   auto& s = c.sim;
   if (const yaml::Node* n = root.find("camera")) {
     n->expect_keys({"width", "height", "hfov_deg", "baseline_m", "mount_x_m", "mount_y_m",
@@ -83,6 +89,70 @@ RobotConfig load_robot_config(const std::string& path) {
     num(*n, "speed_mps", c.control.speed_mps, 0.05, 5);
     num(*n, "lookahead_m", c.control.lookahead_m, 0.2, 20);
     num(*n, "pose_max_age_s", c.control.pose_max_age_s, 0.01, 10);
+  }
+  if (const yaml::Node* n = root.find("loop")) {
+    n->expect_keys({"budget_ms", "camera_max_age_ms", "pose_max_age_ms", "poll_ms", "warmup_cycles",
+                    "supervisor_timeout_ms", "supervisor_clear_ms"});
+    milliseconds(*n, "budget_ms", c.loop.budget_ns, 10, 5000);
+    milliseconds(*n, "camera_max_age_ms", c.loop.camera_max_age_ns, 10, 5000);
+    milliseconds(*n, "pose_max_age_ms", c.loop.pose_max_age_ns, 10, 10000);
+    milliseconds(*n, "poll_ms", c.loop.poll_ns, 1, 100);
+    integer(*n, "warmup_cycles", c.loop.warmup_cycles, 1, 10000);
+    milliseconds(*n, "supervisor_timeout_ms", c.supervisor_timeout_ns, 10, 5000);
+    milliseconds(*n, "supervisor_clear_ms", c.supervisor_clear_ns, 0, 60000);
+  }
+  if (const yaml::Node* n = root.find("nav")) {
+    n->expect_keys({"fastod_width", "disparity", "ground", "fastod", "plan"});
+    integer(*n, "fastod_width", c.nav.fastod_width, 80, 640);
+    if (const yaml::Node* d = n->find("disparity")) {
+      d->expect_keys({"algorithm", "num_disparities", "block_size", "uniqueness"});
+      if (const yaml::Node* a = d->find("algorithm")) {
+        const std::string v = a->as_string();
+        if (v == "bm")
+          c.nav.disparity.algo = DisparityParams::Algo::bm;
+        else if (v == "sgbm")
+          c.nav.disparity.algo = DisparityParams::Algo::sgbm;
+        else
+          a->fail("must be bm or sgbm, got '" + v + "'");
+      }
+      integer(*d, "num_disparities", c.nav.disparity.num_disparities, 16, 256);
+      integer(*d, "block_size", c.nav.disparity.block_size, 1, 255);
+      integer(*d, "uniqueness", c.nav.disparity.uniqueness, 0, 100);
+      try {
+        c.nav.disparity.validate();
+      } catch (const std::exception& e) {
+        d->fail(e.what());
+      }
+    }
+    if (const yaml::Node* g = n->find("ground")) {
+      g->expect_keys({"method", "inlier_threshold_m", "max_points"});
+      integer(*g, "max_points", c.nav.ground.max_points, 0, 1000000);
+      if (const yaml::Node* m = g->find("method")) {
+        const std::string v = m->as_string();
+        if (v == "hough")
+          c.nav.ground.method = GroundParams::Method::hough;
+        else if (v == "ransac")
+          c.nav.ground.method = GroundParams::Method::ransac;
+        else
+          m->fail("must be hough or ransac, got '" + v + "'");
+      }
+      num(*g, "inlier_threshold_m", c.nav.ground.inlier_threshold_m, 0.005, 1.0);
+    }
+    if (const yaml::Node* f = n->find("fastod")) {
+      f->expect_keys({"range_m", "obstacle_min_height_m", "robot_height_m"});
+      num(*f, "range_m", c.nav.fastod.range_m, 1, 20);
+      num(*f, "obstacle_min_height_m", c.nav.fastod.obstacle_min_height_m, 0.02, 2);
+      num(*f, "robot_height_m", c.nav.fastod.robot_height_m, 0.1, 5);
+    }
+    if (const yaml::Node* pl = n->find("plan")) {
+      pl->expect_keys({"max_speed_mps", "max_nodes", "heuristic_weight", "unknown_cost"});
+      num(*pl, "max_speed_mps", c.nav.steering.max_speed_mps, 0.05, 5);
+      integer(*pl, "max_nodes", c.nav.astar.max_nodes, 100, 1000000);
+      num(*pl, "heuristic_weight", c.nav.astar.heuristic_weight, 1.0, 10.0);
+      double unknown = c.nav.astar.unknown_cost;
+      num(*pl, "unknown_cost", unknown, 0.0, 1.0);
+      c.nav.astar.unknown_cost = static_cast<float>(unknown);
+    }
   }
   return c;
 }

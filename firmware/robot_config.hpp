@@ -2,6 +2,8 @@
 // The robot configuration file (firmware/config/nearfar.yaml documents every key).
 #include <string>
 
+#include "firmware/control_loop.hpp"
+#include "firmware/navigator.hpp"
 #include "hal/sim/sim_robot.hpp"
 
 namespace nearfar::firmware {
@@ -15,7 +17,11 @@ struct ControlParams {
 
 struct RobotConfig {
   sim::SimRobotParams sim;
-  ControlParams control;
+  ControlParams control;  // the scripted drive (--mode route)
+  LoopParams loop;
+  NavParams nav;
+  std::int64_t supervisor_timeout_ns = 100'000'000;
+  std::int64_t supervisor_clear_ns = 1'000'000'000;
 };
 
 // Throws yaml::Error naming file, line and key. An empty path gives the defaults.

@@ -9,6 +9,7 @@
 
 #include "firmware/options.hpp"
 #include "firmware/robot_config.hpp"
+#include "firmware/run_result.hpp"
 #include "hal/sim/sim_robot.hpp"
 
 namespace nearfar::firmware {
@@ -19,16 +20,6 @@ struct ScriptStep {
 
 // Reads "LEFT RIGHT SECONDS" lines ('#' comments); errors name the file and line.
 std::vector<ScriptStep> load_script(const std::string& path);
-
-struct RunResult {
-  std::uint64_t seed = 0;
-  sim::Truth truth;
-  std::string end_reason;
-  std::uint64_t ticks = 0, frames = 0, scans = 0, odometry = 0, poses = 0;
-  std::uint64_t stops_commanded = 0;
-  double loop_hz = 0.0;
-  std::vector<std::string> events;  // "T s DEVICE: health (detail)" on every change
-};
 
 RunResult run_scripted(sim::SimRobot& robot, const RobotConfig& config, const Options& options,
                        const std::vector<ScriptStep>& script);

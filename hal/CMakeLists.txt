@@ -14,3 +14,8 @@ target_compile_definitions(nearfar_sim PRIVATE
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sim/renderer.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/raycast.cpp ${CMAKE_CURRENT_SOURCE_DIR}/sim/texture.cpp
   PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Debug>:-O2>")
+
+# hal/replay: a recorded log played back through the HAL (firmware/recorder writes the logs).
+file(GLOB NEARFAR_REPLAY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/replay/*.cpp)
+add_library(nearfar_replay ${NEARFAR_REPLAY_SOURCES})
+target_link_libraries(nearfar_replay PUBLIC nearfar_hal opencv::imgcodecs PRIVATE nearfar_warnings)

@@ -37,3 +37,19 @@ control:
   speed_mps: 1.0
   lookahead_m: 2.0
   pose_max_age_s: 0.5   # older pose -> stop
+loop:
+  budget_ms: 300        # capture -> wheel command; a cycle that would breach it commands a stop
+  camera_max_age_ms: 300
+  pose_max_age_ms: 500
+  poll_ms: 5            # how often the loop looks for a new frame
+  warmup_cycles: 30     # heap allocations are counted after these
+  supervisor_timeout_ms: 100   # loop silent this long -> the supervisor stops the drives
+  supervisor_clear_ms: 1000    # the loop must tick normally this long before driving again
+nav:
+  fastod_width: 160     # FAST-OD resolution (paper: 160x120)
+  disparity: {algorithm: bm, num_disparities: 48, block_size: 9, uniqueness: 10}
+  ground: {method: hough, inlier_threshold_m: 0.08, max_points: 3000}  # fit to <= 3000 points
+  fastod: {range_m: 5.0, obstacle_min_height_m: 0.15, robot_height_m: 1.0}
+  # A* on rays: weighted (heuristic x2: routes at most 2x the best) and bounded, so a
+  # plan fits the loop's budget; unknown ground costs 0.3 (optimistic: the robot explores).
+  plan: {max_speed_mps: 1.0, max_nodes: 1500, heuristic_weight: 2.0, unknown_cost: 0.3}

@@ -112,6 +112,9 @@ class Impl final : public SimRobot {
   const World& world() const override { return world_; }
   const SimRobotParams& params() const override { return params_; }
   void set_frame_tap(FrameTap tap) override { tap_ = std::move(tap); }
+  void add_periodic(std::int64_t period_ns, std::function<void(std::int64_t)> task) override {
+    periodic_.push_back({period_ns, t_ + period_ns, std::move(task)});
+  }
 
   void start() override {
     if (!params_.realtime || thread_.joinable()) return;
@@ -129,6 +132,10 @@ class Impl final : public SimRobot {
     if (thread_.joinable()) thread_.join();
   }
 
+  bool finished() const override { return finished_.load(std::memory_order_relaxed); }
+  double time_s() const override {
+    return static_cast<double>(t_now_.load(std::memory_order_relaxed)) / kNs;
+  }
   Truth truth() const override {
     std::lock_guard<std::mutex> lock(truth_mutex_);
     return truth_;
@@ -206,6 +213,7 @@ class Impl final : public SimRobot {
 
   void step() {
     t_ += dt_ns_;
+    t_now_.store(t_, std::memory_order_relaxed);
     const double ts = static_cast<double>(t_) / kNs;
     step_drive(faults_at(kDrive, ts));
     const float slip = world_.materials[world_.ground.at(pose_.x, pose_.y)].slip;
@@ -252,11 +260,17 @@ class Impl final : public SimRobot {
     while (history_.size() > 2 && history_.front().first < t_ - scan_period_ns_ * 2)
       history_.pop_front();
     publish_sensors(ts, contact);
+    for (Periodic& p : periodic_) {
+      if (t_ < p.next) continue;
+      p.next += p.period;
+      p.task(t_);
+    }
   }
 
   void finish(double ts) {
     if (!truth_.finished) truth_.finish_time_s = ts;
     truth_.finished = true;
+    finished_ = true;
   }
 
   void publish_sensors(double ts, bool contact) {
@@ -367,9 +381,16 @@ class Impl final : public SimRobot {
   double gain_ = 1.0;
   cv::Mat depth_;
   FrameTap tap_;
+  struct Periodic {
+    std::int64_t period, next;
+    std::function<void(std::int64_t)> task;
+  };
+  std::vector<Periodic> periodic_;
   mutable std::mutex truth_mutex_;
   Truth truth_;
   std::atomic<bool> running_{false};
+  std::atomic<bool> finished_{false};
+  std::atomic<std::int64_t> t_now_{0};
   std::thread thread_;
 };
 

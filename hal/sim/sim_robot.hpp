@@ -83,8 +83,15 @@ class SimRobot {
   virtual void start() = 0;
   virtual void stop() = 0;
   virtual Truth truth() const = 0;
+  // The referee's flag, cheap and allocation-free (the loop's stop condition polls it).
+  virtual bool finished() const = 0;
+  virtual double time_s() const = 0;
   // Renders with depth for every frame and calls `tap` (set before start; sim thread).
   virtual void set_frame_tap(FrameTap tap) = 0;
+  // Runs `task(now_ns)` every period of simulated time, from inside the simulation's stepping
+  // (lockstep only: in real time the firmware runs its own threads). This is how the
+  // firmware's supervisor watches a loop that is stuck in a long computation in lockstep.
+  virtual void add_periodic(std::int64_t period_ns, std::function<void(std::int64_t)> task) = 0;
 };
 
 }  // namespace nearfar::sim

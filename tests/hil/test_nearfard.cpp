@@ -3,6 +3,7 @@
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -126,8 +127,9 @@ TEST(Nearfard, BadOptionsAndConfigAreRefusedWithoutMotion) {
 TEST(Nearfard, DriveFaultStopsTheRobotAndIsReported) {
   const fs::path d = temp_dir("fault");
   std::ofstream(d / "s.txt") << "0.8 0.8 6\n";
-  const Result r = run("--world field --config " + small_config(d).string() + " --script " +
-                       (d / "s.txt").string() + " --fault drive:fault@2+10 --out " + d.string());
+  const Result r =
+      run("--world field --mode route --config " + small_config(d).string() + " --script " +
+          (d / "s.txt").string() + " --fault drive:fault@2+10 --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("drive: fault (drive fault)"), std::string::npos) << r.output;
   // 2 s at up to 0.8 m/s, then a 3 m/s^2 quick stop: well under 2 m.
@@ -135,4 +137,76 @@ TEST(Nearfard, DriveFaultStopsTheRobotAndIsReported) {
   const auto pos = js.find("\"distance_m\": ");
   ASSERT_NE(pos, std::string::npos);
   EXPECT_LT(std::stod(js.substr(pos + 14)), 1.8) << js;
+}
+
+namespace {
+
+double json_number(const std::string& js, const std::string& key) {
+  const auto pos = js.find("\"" + key + "\": ");
+  if (pos == std::string::npos) return NAN;
+  return std::stod(js.substr(pos + key.size() + 4));
+}
+
+// The sanitised build computes several times slower than release: the supervisor's timeout is
+// raised for these runs so that it judges stalls, not the sanitiser.
+fs::path fast_config(const fs::path& dir) {
+  const fs::path p = small_config(dir);
+  std::ofstream(p, std::ios::app) << "";
+  std::string cfg = slurp(p);
+  cfg.replace(cfg.find("supervisor_timeout_ms: 100"), 26, "supervisor_timeout_ms: 600");
+  std::ofstream(p) << cfg;
+  return p;
+}
+
+}  // namespace
+
+TEST(Nearfard, FastModeSeesAndAvoidsTheYardObstaclesAndReachesTheGoal) {
+  const fs::path d = temp_dir("fast");
+  const Result r = run("--world yard --max-time 60 --config " + fast_config(d).string() +
+                       " --out " + d.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string js = slurp(d / "summary.json");
+  EXPECT_NE(js.find("\"reached_goal\": true"), std::string::npos) << js;
+  EXPECT_EQ(json_number(js, "crashes"), 0) << js;
+  EXPECT_EQ(json_number(js, "deadline_misses"), 0) << js;
+  EXPECT_GT(json_number(js, "p99"), 0) << js;  // latency_ms.p99
+  EXPECT_NE(js.find("\"loop_sched_policy\": \"SCHED_"), std::string::npos) << js;
+  EXPECT_GE(json_number(js, "loop_heap_allocations"), 0) << js;  // counted
+  EXPECT_TRUE(fs::exists(d / "map_1.png"));
+  EXPECT_TRUE(fs::exists(d / "map_1.pgm"));
+  EXPECT_TRUE(fs::exists(d / "map_1.yaml"));
+}
+
+TEST(Nearfard, ReplayOfARecordedRunGivesIdenticalCommands) {
+  const fs::path d = temp_dir("replay");
+  const std::string cfg = fast_config(d).string();
+  Result r = run("--world yard --max-time 6 --config " + cfg + " --record " + (d / "log").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("--hal replay --log " + (d / "log" / "seed_1").string() + " --world yard --config " +
+          cfg);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("identical"), std::string::npos) << r.output;
+}
+
+TEST(Nearfard, ATruncatedLogReplaysUpToItsLastWholeRecordAndSaysSo) {
+  const fs::path d = temp_dir("trunc");
+  const std::string cfg = fast_config(d).string();
+  Result r = run("--world yard --max-time 4 --config " + cfg + " --record " + (d / "log").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const fs::path rec = d / "log" / "seed_1" / "records.bin";
+  fs::resize_file(rec, fs::file_size(rec) * 2 / 3 + 7);  // cut mid-record
+  r = run("--hal replay --log " + (d / "log" / "seed_1").string() + " --world yard --config " +
+          cfg);
+  EXPECT_NE(r.output.find("truncated"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("identical"), std::string::npos) << r.output;
+}
+
+TEST(Nearfard, AStalledLoopIsCaughtByTheSupervisor) {
+  const fs::path d = temp_dir("stall");
+  const Result r = run("--world yard --max-time 8 --stall 3+1.5 --config " +
+                       fast_config(d).string() + " --out " + d.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string js = slurp(d / "summary.json");
+  EXPECT_EQ(json_number(js, "supervisor_trips"), 1) << js;
+  EXPECT_NE(r.output.find("supervisor stopped the drives"), std::string::npos) << r.output;
 }

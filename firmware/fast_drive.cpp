@@ -1,0 +1,136 @@
+#include "firmware/fast_drive.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include "firmware/control_loop.hpp"
+#include "firmware/navigator.hpp"
+#include "firmware/recorder.hpp"
+#include "firmware/rt/threads.hpp"
+#include "firmware/supervisor.hpp"
+#include "nav/map/map_export.hpp"
+
+namespace nearfar::firmware {
+namespace {
+constexpr std::int64_t kMs = 1'000'000;
+}
+
+NavParams nav_params_for(const RobotConfig& config, const sim::World& world,
+                         const hal::DriveLimits& limits) {
+  NavParams np = config.nav;
+  np.track_m = limits.track_m;
+  np.max_wheel_mps = limits.max_speed_mps;
+  // The global map covers the world's terrain.
+  const sim::HeightField& tf = world.terrain;
+  const double res = np.global_map.resolution_m;
+  np.global_map.origin_x = tf.origin_x;
+  np.global_map.origin_y = tf.origin_y;
+  np.global_map.width = static_cast<int>((tf.nx - 1) * tf.resolution / res) + 1;
+  np.global_map.height = static_cast<int>((tf.ny - 1) * tf.resolution / res) + 1;
+  return np;
+}
+
+RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Options& options) {
+  RunResult r;
+  r.seed = robot.params().seed;
+  r.has_loop = true;
+  const sim::World& world = robot.world();
+  hal::Clock& clock = robot.clock();
+  Navigator nav(nav_params_for(config, world, robot.drive().limits()), robot.camera().calibration(),
+                world.goal);
+  Supervisor sup(robot.drive(), config.supervisor_timeout_ns, config.supervisor_clear_ns);
+  std::unique_ptr<Recorder> recorder;
+  if (!options.record.empty()) {
+    RecorderConfig rc;
+    rc.dir = options.record + "/seed_" + std::to_string(r.seed);
+    rc.calibration = robot.camera().calibration();
+    rc.scanner_mount = robot.laser().mount();
+    rc.drive_limits = robot.drive().limits();
+    rc.description =
+        "nearfard --mode fast, world " + world.name + ", seed " + std::to_string(r.seed);
+    recorder = std::make_unique<Recorder>(rc, clock);
+    recorder->start();
+  }
+  for (hal::Device* d : std::initializer_list<hal::Device*>{
+           &robot.camera(), &robot.laser(), &robot.drive(), &robot.pose(), &robot.bumper()})
+    if (!d->activate()) r.events.push_back(std::string(d->name()) + ": refused to activate");
+
+  if (recorder && clock.lockstep()) {
+    // Lockstep runs faster than real time, faster than a disk takes PNGs: the simulated world
+    // waits for the writer (which costs no simulated time) rather than the recorder dropping.
+    Recorder* rec = recorder.get();
+    robot.add_periodic(5 * kMs, [rec](std::int64_t) {
+      while (rec->frames_pending() + 2 >= rec->frame_capacity() && !rec->stats().failed)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    });
+  }
+  std::atomic<bool> done{false};
+  std::thread supervisor_thread;
+  if (clock.lockstep()) {
+    robot.add_periodic(5 * kMs, [&sup](std::int64_t now) { sup.check(now); });
+  } else {
+    supervisor_thread = std::thread([&] {
+      rt::apply_thread_spec("supervisor");
+      std::int64_t next = clock.now_ns();
+      while (!done.load()) {
+        next += 5 * kMs;
+        clock.sleep_until(next);
+        sup.check(clock.now_ns());
+      }
+    });
+  }
+  ControlLoop loop(config.loop, {robot.camera(), robot.drive(), robot.pose(), robot.bumper()},
+                   clock, nav, sup, recorder.get());
+  if (options.stall_at_s >= 0)
+    loop.inject_stall(static_cast<std::int64_t>(options.stall_at_s * 1e9),
+                      static_cast<std::int64_t>(options.stall_s * 1e9));
+  robot.start();
+  rt::Policy policy = rt::Policy::other;
+  const std::int64_t t0 = clock.now_ns();
+  const auto max_ns = static_cast<std::int64_t>(options.max_time_s * 1e9);
+  std::thread control([&] {
+    policy = rt::apply_thread_spec("control");
+    loop.run([&] { return robot.finished() || clock.now_ns() - t0 > max_ns; });
+  });
+  control.join();
+  done = true;
+  if (supervisor_thread.joinable()) supervisor_thread.join();
+  robot.drive().command({0.0, 0.0, clock.now_ns()});
+  robot.stop();
+  if (recorder) recorder->stop();
+
+  r.truth = robot.truth();
+  r.end_reason = r.truth.finished ? "finished" : "time limit";
+  const LoopStats& s = loop.stats();
+  r.frames = s.cycles;
+  r.ticks = s.polls;
+  r.stops_commanded = s.stops_commanded;
+  const double span = static_cast<double>(s.last_cycle_ns - s.first_cycle_ns) * 1e-9;
+  r.loop_hz = span > 0 && s.cycles > 1 ? static_cast<double>(s.cycles - 1) / span : 0.0;
+  LoopSummary& L = r.loop;
+  L.latency_p50_ms = s.latency.quantile_ms(0.5);
+  L.latency_p99_ms = s.latency.quantile_ms(0.99);
+  L.latency_max_ms = s.latency.max_ms();
+  L.deadline_misses = s.deadline_misses;
+  L.stale_camera = s.stale_camera;
+  L.stale_pose = s.stale_pose;
+  L.supervisor_trips = sup.trips();
+  L.cycles = s.cycles;
+  L.blocked_cycles = s.blocked;
+  L.sched_policy = std::string(rt::policy_name(policy));
+  L.heap_allocations =
+      s.alloc_counting ? static_cast<std::int64_t>(s.heap_allocations_after_warmup) : -1;
+  for (int i = 0; i < kStageCount; ++i)
+    L.stage_p99_ms.emplace_back(std::string(kStageNames[i]), s.stage[i].quantile_ms(0.99));
+  if (!options.out.empty()) {
+    std::filesystem::create_directories(options.out);
+    const std::string base = options.out + "/map_" + std::to_string(r.seed);
+    write_map_png(nav.global_map(), r.truth.path, base + ".png");
+    write_ros_map(nav.global_map(), base);
+  }
+  return r;
+}
+
+}  // namespace nearfar::firmware

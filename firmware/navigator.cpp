@@ -1,0 +1,112 @@
+#include "firmware/navigator.hpp"
+
+#include <cmath>
+
+#include "hal/clock.hpp"
+
+namespace nearfar::firmware {
+
+Navigator::Navigator(const NavParams& params, const StereoCalibration& camera, Vec2 goal_world)
+    : p_(params),
+      goal_(goal_world),
+      rect_(camera, params.fastod_width),
+      disparity_(params.disparity, {rect_.calibration().width, rect_.calibration().height}),
+      cloud_builder_(rect_.calibration()),
+      ground_est_(params.ground, rect_.calibration()),
+      fastod_(params.fastod, params.vehicle_map),
+      vmap_(params.vehicle_map),
+      gmap_(params.global_map),
+      caster_(params.rays),
+      astar_(params.astar),
+      steering_(params.steering),
+      maneuver_(params.maneuver) {
+  const StereoCalibration& c = rect_.calibration();
+  left_.create(c.height, c.width, CV_8UC3);
+  right_.create(c.height, c.width, CV_8UC3);
+  disp_.create(c.height, c.width, CV_32F);
+  cloud_.reserve(cloud_builder_.max_points({c.width, c.height}));
+}
+
+void Navigator::remember(const Pose2& pose) {
+  const double reach = p_.rays.max_range_m;
+  const float lethal = p_.rays.lethal_cost;
+  const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
+  for (int a = 0; a < vmap_.angles(); ++a) {
+    for (int r = 0; r < vmap_.ranges() && vmap_.range_of(r) <= reach; ++r) {
+      if (vmap_.confidence(a, r) >= 0.3f) continue;  // the eyes see it: trust them
+      const Vec2 v = vmap_.centre_of(a, r);
+      int ix, iy;
+      if (!gmap_.cell_of(pose.x + c * v.x - s * v.y, pose.y + s * v.x + c * v.y, ix, iy)) continue;
+      if (gmap_.cost(ix, iy) >= lethal && gmap_.confidence(ix, iy) >= 0.5f)
+        vmap_.write(a, r, gmap_.cost(ix, iy), gmap_.confidence(ix, iy) * p_.memory_confidence);
+    }
+  }
+}
+
+void Navigator::mark_bump(const Pose2& pose) {
+  // A strip as wide as the robot, just ahead of its bumper, becomes a known obstacle.
+  const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
+  const double res = gmap_.resolution();
+  for (double y = -0.45; y <= 0.45; y += res * 0.5) {
+    for (double x = p_.bumper_ahead_m; x <= p_.bumper_ahead_m + 0.3; x += res * 0.5) {
+      int ix, iy;
+      if (gmap_.cell_of(pose.x + c * x - s * y, pose.y + s * x + c * y, ix, iy))
+        gmap_.set_cell(ix, iy, 1.f, 1.f);
+    }
+  }
+}
+
+NavOutput Navigator::step(const hal::StereoFrame& frame, const hal::PoseEstimate& pose,
+                          bool pose_ok, const hal::BumperState& bumper,
+                          std::array<std::int64_t, kStageCount>& stage_ns) {
+  NavOutput out;
+  std::int64_t t = hal::wall_ns();
+  auto lap = [&](Stage s) {
+    const std::int64_t now = hal::wall_ns();
+    stage_ns[s] = now - t;
+    t = now;
+  };
+  rect_.rectify(frame.left, frame.right, left_, right_);
+  lap(kRectify);
+  disparity_.compute(left_, right_, disp_);
+  lap(kDisparity);
+  cloud_builder_.build(disp_, cloud_);
+  lap(kCloud);
+  ground_ = ground_est_.estimate(cloud_);
+  out.ground_valid = ground_.valid;
+  lap(kGround);
+  vmap_.clear();
+  fastod_.detect(cloud_, ground_, vmap_);
+  vmap_.stamp_ns = frame.left_stamp_ns;
+  if (pose_ok) last_pose_ = pose.pose;
+  vmap_.pose = last_pose_;
+  lap(kFastOd);
+  if (pose_ok) gmap_.write(vmap_, pose.pose);
+  const bool bump = bumper.pressed && !was_pressed_;
+  was_pressed_ = bumper.pressed;
+  if (bump && pose_ok) mark_bump(pose.pose);
+  if (pose_ok) remember(pose.pose);
+  lap(kMaps);
+  // Tactics from the vehicle map (the eyes), strategy from the global map (the memory).
+  caster_.cast(vmap_, fan_);
+  steering_.candidates(fan_, last_pose_, candidates_);
+  int chosen = -1;
+  if (candidates_.count > 0) {
+    const PlanResult plan = astar_.plan(gmap_, candidates_.points(), candidates_.costs(), goal_);
+    chosen = plan.best_start;
+    out.plan_reached = plan.reached;
+  }
+  const double goal_bearing =
+      wrap_angle(std::atan2(goal_.y - last_pose_.y, goal_.x - last_pose_.x) - last_pose_.yaw);
+  DriveDecision d = steering_.decide(fan_, candidates_, chosen, goal_bearing);
+  if (bump) maneuver_.bumped(frame.left_stamp_ns, last_pose_, goal_bearing >= 0 ? 1.0 : -1.0);
+  d = maneuver_.update(d, frame.left_stamp_ns, last_pose_);
+  lap(kPlan);
+  out.decision = d;
+  out.blocked = d.blocked;
+  const WheelSpeeds w = to_wheels(d, p_.track_m, p_.max_wheel_mps);
+  out.command = {w.left_mps, w.right_mps, frame.left_stamp_ns};
+  return out;
+}
+
+}  // namespace nearfar::firmware

@@ -1,0 +1,105 @@
+#pragma once
+// The perception and planning pipeline of one control cycle, wired from the nav/ stages:
+// rectify (and scale to FAST-OD's resolution) -> disparity -> point cloud -> ground plane ->
+// FAST-OD into the vehicle map -> global map -> ray fan -> A* on rays to the goal -> steering.
+// Everything is allocated at construction; step() does not allocate.
+#include <array>
+#include <cstdint>
+#include <string_view>
+#include <vector>
+
+#include "hal/bumper.hpp"
+#include "hal/drive_base.hpp"
+#include "hal/pose_source.hpp"
+#include "hal/stereo_camera.hpp"
+#include "nav/core/ground_plane.hpp"
+#include "nav/core/point_cloud.hpp"
+#include "nav/fastod/fastod.hpp"
+#include "nav/ground/ground_estimator.hpp"
+#include "nav/map/global_map.hpp"
+#include "nav/map/vehicle_map.hpp"
+#include "nav/plan/maneuver.hpp"
+#include "nav/plan/ray_astar.hpp"
+#include "nav/plan/ray_caster.hpp"
+#include "nav/plan/steering.hpp"
+#include "nav/stereo/disparity.hpp"
+#include "nav/stereo/point_cloud_builder.hpp"
+#include "nav/stereo/rectifier.hpp"
+
+namespace nearfar::firmware {
+
+enum Stage : int { kRectify, kDisparity, kCloud, kGround, kFastOd, kMaps, kPlan, kStageCount };
+inline constexpr std::array<std::string_view, kStageCount> kStageNames = {
+    "rectify", "disparity", "cloud", "ground", "fastod", "maps", "plan"};
+
+struct NavParams {
+  int fastod_width = 160;  // FAST-OD runs on the pair scaled to this width (paper: 160x120)
+  DisparityParams disparity;
+  GroundParams ground;
+  FastOdParams fastod;
+  VehicleMapParams vehicle_map;
+  GlobalMapParams global_map;
+  RayCastParams rays;
+  RayAStarParams astar;
+  SteeringParams steering;
+  ManeuverParams maneuver;
+  double track_m = 0.6;
+  double max_wheel_mps = 1.3;
+  // Obstacles the global map remembers, within the ray caster's reach, are added to the vehicle
+  // map where the eyes currently see little: the robot does not forget a wall it just backed
+  // away from. Remembered cells carry this fraction of their confidence.
+  float memory_confidence = 0.5f;
+  double bumper_ahead_m = 0.6;  // where a bump marks an obstacle, robot frame
+};
+
+struct NavOutput {
+  hal::WheelCommand command;
+  DriveDecision decision;
+  bool blocked = false;
+  bool plan_reached = false;
+  bool ground_valid = false;
+};
+
+class Navigator {
+ public:
+  Navigator(const NavParams& params, const StereoCalibration& camera, Vec2 goal_world);
+
+  // One cycle on a new frame. With pose_ok false the global map is not written (a stale pose
+  // would smear it) and the plan falls back to the goal bearing from the last good pose.
+  NavOutput step(const hal::StereoFrame& frame, const hal::PoseEstimate& pose, bool pose_ok,
+                 const hal::BumperState& bumper, std::array<std::int64_t, kStageCount>& stage_ns);
+
+  const VehicleMap& vehicle_map() const { return vmap_; }
+  const GlobalMap& global_map() const { return gmap_; }
+  const GroundPlane& ground() const { return ground_; }
+  const RayFan& fan() const { return fan_; }
+  const StereoCalibration& fastod_calibration() const { return rect_.calibration(); }
+  Vec2 goal() const { return goal_; }
+
+ private:
+  NavParams p_;
+  Vec2 goal_;
+  Rectifier rect_;
+  DisparityEngine disparity_;
+  CloudBuilder cloud_builder_;
+  GroundEstimator ground_est_;
+  FastOd fastod_;
+  VehicleMap vmap_;
+  GlobalMap gmap_;
+  RayCaster caster_;
+  RayAStar astar_;
+  Steering steering_;
+  Maneuver maneuver_;
+  cv::Mat left_, right_, disp_;
+  PointCloud cloud_;
+  GroundPlane ground_;
+  RayFan fan_;
+  Candidates candidates_;
+  Pose2 last_pose_;
+  bool was_pressed_ = false;
+
+  void remember(const Pose2& pose);
+  void mark_bump(const Pose2& pose);
+};
+
+}  // namespace nearfar::firmware

@@ -1,0 +1,27 @@
+#include "firmware/supervisor.hpp"
+
+namespace nearfar::firmware {
+
+Supervisor::Supervisor(hal::DriveBase& drive, std::int64_t timeout_ns, std::int64_t clear_after_ns)
+    : drive_(drive), timeout_ns_(timeout_ns), clear_after_ns_(clear_after_ns) {}
+
+bool Supervisor::check(std::int64_t now_ns) {
+  const std::int64_t beat = last_beat_.load(std::memory_order_acquire);
+  if (now_ns - beat > timeout_ns_) {
+    healthy_since_.store(0, std::memory_order_relaxed);
+    if (tripped_.load(std::memory_order_relaxed)) return false;
+    drive_.quick_stop();
+    last_trip_.store(now_ns, std::memory_order_relaxed);
+    trips_.fetch_add(1, std::memory_order_relaxed);
+    tripped_.store(true, std::memory_order_release);
+    return true;
+  }
+  if (tripped_.load(std::memory_order_relaxed)) {
+    std::int64_t since = healthy_since_.load(std::memory_order_relaxed);
+    if (since == 0) healthy_since_.store(since = now_ns, std::memory_order_relaxed);
+    if (now_ns - since >= clear_after_ns_) tripped_.store(false, std::memory_order_release);
+  }
+  return false;
+}
+
+}  // namespace nearfar::firmware

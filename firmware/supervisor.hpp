@@ -1,0 +1,39 @@
+#pragma once
+// The stall watchdog (ArduPilot's failsafe_check): on a higher-priority thread than the loop,
+// it stops the drives when the loop has not ticked for `timeout`, and raises a fault. It only
+// reads an atomic heartbeat and calls DriveBase::quick_stop(), which every backend must allow
+// from any thread. In lockstep simulation its check() runs as a periodic task of simulated
+// time, so a loop that "computes" for too long is caught exactly as in real time.
+#include <atomic>
+#include <cstdint>
+
+#include "hal/drive_base.hpp"
+
+namespace nearfar::firmware {
+
+class Supervisor {
+ public:
+  Supervisor(hal::DriveBase& drive, std::int64_t timeout_ns, std::int64_t clear_after_ns);
+
+  // The loop, once per tick.
+  void heartbeat(std::int64_t now_ns) { last_beat_.store(now_ns, std::memory_order_release); }
+  // Periodically, from the supervisor thread (or the lockstep clock). True when it trips.
+  bool check(std::int64_t now_ns);
+  // True from a trip until the loop has ticked normally for clear_after_ns; the loop commands
+  // nothing but stop meanwhile.
+  bool tripped() const { return tripped_.load(std::memory_order_acquire); }
+  std::uint64_t trips() const { return trips_.load(std::memory_order_relaxed); }
+  std::int64_t last_trip_ns() const { return last_trip_.load(std::memory_order_relaxed); }
+  std::int64_t last_heartbeat_ns() const { return last_beat_.load(std::memory_order_acquire); }
+
+ private:
+  hal::DriveBase& drive_;
+  std::int64_t timeout_ns_, clear_after_ns_;
+  std::atomic<std::int64_t> last_beat_{0};
+  std::atomic<std::int64_t> last_trip_{0};
+  std::atomic<std::int64_t> healthy_since_{0};
+  std::atomic<bool> tripped_{false};
+  std::atomic<std::uint64_t> trips_{0};
+};
+
+}  // namespace nearfar::firmware

@@ -1,0 +1,323 @@
+#include "nav/map/global_map.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <new>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "nav/core/yaml.hpp"
+#include "nav/map/map_export.hpp"
+#include "nav/map/vehicle_map.hpp"
+
+// Counts operator new on this test's thread while `g_watch` is set: write() must not allocate.
+// (Every form is replaced so that new and delete always pair up, also under ASan.)
+namespace {
+thread_local bool g_watch = false;
+int g_news = 0;
+void* counted(std::size_t n) {
+  if (g_watch) ++g_news;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+}  // namespace
+void* operator new(std::size_t n) {
+  return counted(n);
+}
+void* operator new[](std::size_t n) {
+  return counted(n);
+}
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  return std::malloc(n ? n : 1);
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+  return std::malloc(n ? n : 1);
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, const std::nothrow_t&) noexcept {
+  std::free(p);
+}
+
+namespace {
+
+using namespace nearfar;
+
+GlobalMapParams small_map() {
+  GlobalMapParams p;
+  p.resolution_m = 0.2;
+  p.origin_x = -30;
+  p.origin_y = -30;
+  p.width = 300;
+  p.height = 300;
+  return p;
+}
+
+// Fills the vehicle map out to `range`: free everywhere, lethal within `radius` of `obstacle`
+// (robot frame).
+void fill(VehicleMap& vm, double range, Vec2 obstacle, double radius, float free_cost = 0.f) {
+  vm.clear();
+  for (int a = 0; a < vm.angles(); ++a)
+    for (int r = 0; r < vm.ranges() && vm.range_of(r) < range; ++r) {
+      const Vec2 c = vm.centre_of(a, r);
+      const bool hit = std::hypot(c.x - obstacle.x, c.y - obstacle.y) < radius;
+      vm.write(a, r, hit ? 1.f : free_cost, 1.f);
+    }
+}
+
+struct Probe {
+  float cost, conf;
+};
+Probe at(const GlobalMap& m, const Pose2& robot, Vec2 robot_frame) {
+  const Pose2 w = robot.compose({robot_frame.x, robot_frame.y, 0});
+  int ix, iy;
+  EXPECT_TRUE(m.cell_of(w.x, w.y, ix, iy));
+  return {m.cost(ix, iy), m.confidence(ix, iy)};
+}
+
+TEST(GlobalMap, WriteRotatesAndTranslatesIntoWorldCells) {
+  GlobalMap m(small_map());
+  VehicleMap vm;
+  fill(vm, 15.0, {10.0, 2.0}, 0.3);
+  const Pose2 robot{5.0, -3.0, deg2rad(30)};
+  m.write(vm, robot);
+  // The obstacle lands where the robot pose puts it...
+  EXPECT_GT(at(m, robot, {10.0, 2.0}).cost, 0.99f);
+  EXPECT_FLOAT_EQ(at(m, robot, {10.0, 2.0}).conf, 1.f);
+  // ...not where an unrotated or mirrored copy would have it (both are seen free ground).
+  int ix, iy;
+  ASSERT_TRUE(m.cell_of(robot.x + 10.0, robot.y + 2.0, ix, iy));
+  EXPECT_TRUE(m.known(ix, iy));
+  EXPECT_LT(m.cost(ix, iy), 0.01f);
+  EXPECT_LT(at(m, robot, {10.0, -2.0}).cost, 0.01f);
+  EXPECT_GT(at(m, robot, {10.0, -2.0}).conf, 0.99f);
+  // Beyond the written range, behind the robot and outside the field of view: unknown.
+  EXPECT_EQ(at(m, robot, {20.0, 0.0}).conf, 0.f);
+  EXPECT_EQ(at(m, robot, {-3.0, 0.0}).conf, 0.f);
+  EXPECT_EQ(at(m, robot, {1.0, 5.0}).conf, 0.f);
+  EXPECT_EQ(m.stamp_ns(), vm.stamp_ns);
+}
+
+TEST(GlobalMap, FarCellsLeaveNoHoles) {
+  GlobalMapParams p = small_map();
+  p.width = p.height = 500;
+  p.origin_x = p.origin_y = -50;
+  GlobalMap m(p);
+  VehicleMap vm;
+  fill(vm, 40.0, {100, 100}, 0.1, 0.2f);
+  m.write(vm, {0, 0, 0});
+  // Every world cell whose centre is well inside the fan was seen.
+  int holes = 0, inside = 0;
+  for (int iy = 0; iy < m.height(); ++iy)
+    for (int ix = 0; ix < m.width(); ++ix) {
+      const Vec2 c = m.centre_of(ix, iy);
+      const double r = std::hypot(c.x, c.y), a = std::atan2(c.y, c.x);
+      if (r < 0.5 || r > 39.5 || std::abs(a) > deg2rad(49)) continue;
+      ++inside;
+      if (!m.known(ix, iy) || std::abs(m.cost(ix, iy) - 0.2f) > 1e-5f) ++holes;
+    }
+  EXPECT_GT(inside, 20000);
+  EXPECT_EQ(holes, 0);
+}
+
+TEST(GlobalMap, ThinObstacleIsNotAveragedAway) {
+  GlobalMap m(small_map());
+  VehicleMap vm;
+  int a, r;
+  ASSERT_TRUE(vm.cell_of(4.0, 0.0, a, r));
+  const Vec2 c = vm.centre_of(a, r);
+  fill(vm, 10.0, c, 0.01);  // one 1-degree x 0.1 m cell among free ones in its world cell
+  m.write(vm, {0, 0, 0});
+  int ix, iy;
+  ASSERT_TRUE(m.cell_of(c.x, c.y, ix, iy));
+  EXPECT_GT(m.cost(ix, iy), 0.99f);
+}
+
+TEST(GlobalMap, RepeatedWritesConverge) {
+  GlobalMap m(small_map());
+  VehicleMap vm;
+  const Pose2 robot{1.0, 2.0, -0.5};
+  fill(vm, 8.0, {5.0, 0.0}, 0.4);
+  m.write(vm, robot);
+  ASSERT_GT(at(m, robot, {5.0, 0.0}).cost, 0.99f);
+  // The obstacle turns out to be free ground: each write moves the cell by alpha * conf.
+  fill(vm, 8.0, {100, 100}, 0.1);
+  float prev = 1.f;
+  for (int k = 1; k <= 12; ++k) {
+    m.write(vm, robot);
+    const float c = at(m, robot, {5.0, 0.0}).cost;
+    EXPECT_NEAR(c, std::pow(0.5f, static_cast<float>(k)), 1e-4f) << "write " << k;
+    EXPECT_LT(c, prev);
+    prev = c;
+  }
+  // Weaker but newer evidence: confidence = max(old * decay, new).
+  int a, r;
+  vm.clear();
+  ASSERT_TRUE(vm.cell_of(5.0, 0.0, a, r));
+  vm.write(a, r, 1.f, 0.2f);
+  const Vec2 c = vm.centre_of(a, r);  // the one sample of this small cell
+  prev = at(m, robot, c).cost;
+  m.write(vm, robot);
+  EXPECT_NEAR(at(m, robot, c).conf, 0.95f, 1e-5f);
+  EXPECT_NEAR(at(m, robot, c).cost, prev + 0.1f * (1.f - prev), 1e-5f);
+}
+
+TEST(GlobalMap, WriteDoesNotAllocate) {
+  GlobalMap m(small_map());
+  VehicleMap vm;
+  fill(vm, 40.0, {10.0, 1.0}, 0.5);
+  m.write(vm, {0, 0, 0});
+  g_news = 0;
+  g_watch = true;
+  for (int k = 0; k < 3; ++k) m.write(vm, {0.1 * k, 0.2 * k, 0.3 * k});
+  g_watch = false;
+  EXPECT_EQ(g_news, 0);
+  // The counter itself works.
+  g_watch = true;
+  auto* probe = new std::vector<int>(8);
+  g_watch = false;
+  delete probe;
+  EXPECT_EQ(g_news, 2);
+}
+
+TEST(GlobalMap, RejectsBadParams) {
+  GlobalMapParams p = small_map();
+  p.width = 0;
+  EXPECT_THROW(GlobalMap{p}, std::invalid_argument);
+  p = small_map();
+  p.alpha = 0.f;
+  EXPECT_THROW(GlobalMap{p}, std::invalid_argument);
+}
+
+// ---- exports ----
+
+std::string out_dir() {
+  const std::string d = std::string(NEARFAR_BINARY_DIR) + "/test_global_map_out";
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+GlobalMap export_map() {
+  GlobalMapParams p;
+  p.resolution_m = 0.5;
+  p.origin_x = -2.0;
+  p.origin_y = -1.0;
+  p.width = 20;
+  p.height = 10;
+  GlobalMap m(p);
+  m.set_cell(3, 7, 1.f, 1.f);    // obstacle
+  m.set_cell(5, 2, 0.05f, 1.f);  // free
+  m.set_cell(6, 2, 0.4f, 0.8f);  // in between
+  return m;
+}
+
+TEST(MapExport, RosPgmAndYaml) {
+  const GlobalMap m = export_map();
+  const std::string base = out_dir() + "/ros";
+  write_ros_map(m, base);
+
+  std::ifstream in(base + ".pgm", std::ios::binary);
+  ASSERT_TRUE(in.good());
+  std::string magic;
+  in >> magic;
+  ASSERT_EQ(magic, "P5");
+  // Header fields, skipping comment lines.
+  int fields[3], nf = 0;
+  while (nf < 3 && in) {
+    in >> std::ws;
+    if (in.peek() == '#') {
+      std::string line;
+      std::getline(in, line);
+      continue;
+    }
+    in >> fields[nf++];
+  }
+  ASSERT_EQ(nf, 3);
+  EXPECT_EQ(fields[0], 20);
+  EXPECT_EQ(fields[1], 10);
+  EXPECT_EQ(fields[2], 255);
+  in.get();  // the single whitespace byte before the raster
+  std::string raster(200, '\0');
+  in.read(raster.data(), 200);
+  ASSERT_EQ(in.gcount(), 200);
+  const auto px = [&](int ix, int iy) {
+    return static_cast<unsigned char>(raster[(10 - 1 - iy) * 20 + ix]);  // row 0 = max y
+  };
+  EXPECT_EQ(px(3, 7), 0);
+  EXPECT_EQ(px(5, 2), 254);
+  EXPECT_EQ(px(0, 0), 205);
+  EXPECT_EQ(px(19, 9), 205);
+  EXPECT_EQ(px(6, 2), 153);  // 255 * (1 - 0.4)
+
+  const yaml::Node y = yaml::load_file(base + ".yaml");
+  EXPECT_EQ(y.at("image").as_string(), "ros.pgm");
+  EXPECT_DOUBLE_EQ(y.at("resolution").as_double(), 0.5);
+  const std::vector<double> origin = y.at("origin").as_doubles(3);
+  EXPECT_DOUBLE_EQ(origin[0], -2.0);
+  EXPECT_DOUBLE_EQ(origin[1], -1.0);
+  EXPECT_DOUBLE_EQ(origin[2], 0.0);
+  EXPECT_EQ(y.at("negate").as_int(), 0);
+  EXPECT_DOUBLE_EQ(y.at("occupied_thresh").as_double(), 0.65);
+  EXPECT_DOUBLE_EQ(y.at("free_thresh").as_double(), 0.196);
+  EXPECT_EQ(y.at("mode").as_string(), "trinary");
+}
+
+TEST(MapExport, PngShowsCostsAndPath) {
+  const GlobalMap m = export_map();
+  const std::string file = out_dir() + "/map.png";
+  MapPngOptions o;
+  o.pixels_per_cell = 4;
+  // A path along y = 2.25 (row iy = 6), from x = 2 to x = 6.
+  write_map_png(m, {{2.0, 2.25}, {6.0, 2.25}}, file, o);
+  const cv::Mat img = cv::imread(file, cv::IMREAD_COLOR);
+  ASSERT_FALSE(img.empty());
+  ASSERT_EQ(img.cols, 80);
+  ASSERT_EQ(img.rows, 40);
+  const auto px = [&](int ix, int iy) {  // centre pixel of a cell
+    return img.at<cv::Vec3b>((10 - 1 - iy) * 4 + 2, ix * 4 + 2);
+  };
+  const auto brightness = [](cv::Vec3b v) { return v[0] + v[1] + v[2]; };
+  EXPECT_EQ(px(0, 0), cv::Vec3b(128, 128, 128));            // unknown grey
+  EXPECT_GT(brightness(px(5, 2)), 3 * 200);                 // free: light
+  EXPECT_LT(brightness(px(3, 7)), 3 * 50);                  // obstacle: dark
+  EXPECT_LT(brightness(px(12, 6)), brightness(px(12, 5)));  // the path is drawn dark
+  EXPECT_LT(brightness(px(12, 6)), 3 * 40);
+}
+
+TEST(MapExport, ErrorsNameTheFile) {
+  const GlobalMap m = export_map();
+  const std::string bad = "/nonexistent_dir_nearfar/sub/map";
+  try {
+    write_ros_map(m, bad);
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(bad + ".pgm"), std::string::npos) << e.what();
+  }
+  try {
+    write_map_png(m, {}, bad + ".png");
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(bad + ".png"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace

@@ -1,0 +1,22 @@
+#pragma once
+// nearfar-tool's subcommands and their argument parsing.
+#include <map>
+#include <stdexcept>
+#include <string>
+
+namespace nearfar::tool {
+
+class Args {
+ public:
+  Args(int argc, char** argv, int first);
+  std::string get(const std::string& key) const;  // required
+  std::string get_or(const std::string& key, const std::string& fallback) const;
+  double number_or(const std::string& key, double fallback) const;
+
+ private:
+  std::map<std::string, std::string> values_;
+};
+
+int stereo_command(const Args& args);
+
+}  // namespace nearfar::tool

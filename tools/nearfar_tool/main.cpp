@@ -1,0 +1,63 @@
+// nearfar-tool: offline helpers around the firmware's stages. Exit codes: 0 ok, 2 bad input.
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <string>
+
+#include "tools/nearfar_tool/commands.hpp"
+
+namespace nearfar::tool {
+
+Args::Args(int argc, char** argv, int first) {
+  for (int i = first; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (k.rfind("--", 0) != 0) throw std::invalid_argument("unexpected argument '" + k + "'");
+    if (i + 1 >= argc) throw std::invalid_argument(k + ": needs a value");
+    values_[k] = argv[++i];
+  }
+}
+
+std::string Args::get(const std::string& key) const {
+  const auto it = values_.find(key);
+  if (it == values_.end()) throw std::invalid_argument("missing " + key);
+  return it->second;
+}
+
+std::string Args::get_or(const std::string& key, const std::string& fallback) const {
+  const auto it = values_.find(key);
+  return it == values_.end() ? fallback : it->second;
+}
+
+double Args::number_or(const std::string& key, double fallback) const {
+  const auto it = values_.find(key);
+  if (it == values_.end()) return fallback;
+  char* end = nullptr;
+  const double v = std::strtod(it->second.c_str(), &end);
+  if (end == it->second.c_str() || *end) throw std::invalid_argument(key + ": expected a number");
+  return v;
+}
+
+}  // namespace nearfar::tool
+
+int main(int argc, char** argv) {
+  const char* usage =
+      "usage: nearfar-tool stereo --left L.png --right R.png --calib C.yaml [--calib-right "
+      "R.yaml]\n"
+      "                           --out DIR [--algorithm rt_bm|bm|sgbm] [--width W]\n"
+      "                           [--camera-height M] [--camera-pitch DEG] [--num-disparities N]\n"
+      "  C.yaml: nearfar calib.yaml, an OpenCV stereoCalibrate file (M1 D1 M2 D2 R T), or with\n"
+      "  --calib-right, a pair of ROS camera_info files.\n";
+  if (argc < 2 || std::string(argv[1]) == "--help") {
+    std::fputs(usage, argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  try {
+    const std::string cmd = argv[1];
+    const nearfar::tool::Args args(argc, argv, 2);
+    if (cmd == "stereo") return nearfar::tool::stereo_command(args);
+    throw std::invalid_argument("unknown command '" + cmd + "'");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "nearfar-tool: %s\n%s", e.what(), usage);
+    return 2;
+  }
+}
