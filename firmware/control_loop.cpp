@@ -31,7 +31,11 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
   bool stopped_for_stale = false;
   while (!should_stop()) {
     next += p_.poll_ns;
+    // Sleeping is not the loop's work: in lockstep the simulated world advances inside these
+    // calls, on this thread, and what it allocates is the world's, not the firmware's.
+    rt::watch_this_thread(false);
     clock_.sleep_until(next);
+    rt::watch_this_thread(true);
     std::int64_t now = clock_.now_ns();
     sup_.heartbeat(now);
     ++stats_.polls;
@@ -64,7 +68,9 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
       // Injected stall (tests): the loop is stuck in a computation, on whatever clock runs.
       const std::int64_t until = w0 + stall_ns_;
       stall_at_ = -1;
+      rt::watch_this_thread(false);
       clock_.charge(stall_ns_);
+      rt::watch_this_thread(true);
       while (!clock_.lockstep() && hal::wall_ns() < until) {
       }
     }
@@ -78,7 +84,9 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
     const NavOutput out =
         nav_.step(frame_, pose ? *pose : kNoPose, pose_ok, bump ? *bump : kNoBump, stage);
     // The world moves on while we compute: the command lands only after it (lockstep too).
+    rt::watch_this_thread(false);
     clock_.charge(hal::wall_ns() - w0);
+    rt::watch_this_thread(true);
     now = clock_.now_ns();
     const std::int64_t latency = now - frame_.left_stamp_ns;
     stats_.latency.add(latency);

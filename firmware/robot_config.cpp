@@ -102,18 +102,27 @@ RobotConfig load_robot_config(const std::string& path) {
     milliseconds(*n, "supervisor_clear_ms", c.supervisor_clear_ns, 0, 60000);
   }
   if (const yaml::Node* n = root.find("nav")) {
-    n->expect_keys({"fastod_width", "disparity", "ground", "fastod", "plan"});
+    n->expect_keys({"fastod_width", "disparity", "ground", "fastod", "plan", "map"});
+    if (const yaml::Node* m = n->find("map")) {
+      m->expect_keys({"resolution_m", "clear_rate"});
+      num(*m, "resolution_m", c.nav.global_map.resolution_m, 0.05, 2.0);
+      double clear = c.nav.global_map.clear_rate;
+      num(*m, "clear_rate", clear, 0.01, 1.0);
+      c.nav.global_map.clear_rate = static_cast<float>(clear);
+    }
     integer(*n, "fastod_width", c.nav.fastod_width, 80, 640);
     if (const yaml::Node* d = n->find("disparity")) {
       d->expect_keys({"algorithm", "num_disparities", "block_size", "uniqueness"});
       if (const yaml::Node* a = d->find("algorithm")) {
         const std::string v = a->as_string();
-        if (v == "bm")
+        if (v == "rt_bm")
+          c.nav.disparity.algo = DisparityParams::Algo::rt_bm;
+        else if (v == "bm")
           c.nav.disparity.algo = DisparityParams::Algo::bm;
         else if (v == "sgbm")
           c.nav.disparity.algo = DisparityParams::Algo::sgbm;
         else
-          a->fail("must be bm or sgbm, got '" + v + "'");
+          a->fail("must be rt_bm, bm or sgbm, got '" + v + "'");
       }
       integer(*d, "num_disparities", c.nav.disparity.num_disparities, 16, 256);
       integer(*d, "block_size", c.nav.disparity.block_size, 1, 255);
@@ -125,8 +134,9 @@ RobotConfig load_robot_config(const std::string& path) {
       }
     }
     if (const yaml::Node* g = n->find("ground")) {
-      g->expect_keys({"method", "inlier_threshold_m", "max_points"});
+      g->expect_keys({"method", "inlier_threshold_m", "max_points", "track_frames"});
       integer(*g, "max_points", c.nav.ground.max_points, 0, 1000000);
+      integer(*g, "track_frames", c.nav.ground.track_frames, 0, 1000);
       if (const yaml::Node* m = g->find("method")) {
         const std::string v = m->as_string();
         if (v == "hough")

@@ -47,8 +47,12 @@ loop:
   supervisor_clear_ms: 1000    # the loop must tick normally this long before driving again
 nav:
   fastod_width: 160     # FAST-OD resolution (paper: 160x120)
-  disparity: {algorithm: bm, num_disparities: 48, block_size: 9, uniqueness: 10}
-  ground: {method: hough, inlier_threshold_m: 0.08, max_points: 3000}  # fit to <= 3000 points
+  # rt_bm: our block matcher, allocation-free per frame; bm, sgbm: OpenCV's (allocate per call)
+  disparity: {algorithm: rt_bm, num_disparities: 48, block_size: 9, uniqueness: 10}
+  # Fit to <= 3000 points; between full searches, refine the last plane for up to 10 frames.
+  ground: {method: hough, inlier_threshold_m: 0.08, max_points: 3000, track_frames: 10}
+  # The global map (the memory): obstacle evidence is cleared at a quarter of the rate it builds.
+  map: {resolution_m: 0.2, clear_rate: 0.25}
   fastod: {range_m: 5.0, obstacle_min_height_m: 0.15, robot_height_m: 1.0}
   # A* on rays: weighted (heuristic x2: routes at most 2x the best) and bounded, so a
   # plan fits the loop's budget; unknown ground costs 0.3 (optimistic: the robot explores).

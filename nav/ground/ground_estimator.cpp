@@ -85,6 +85,7 @@ void validate(const GroundParams& p) {
   require(p.hough_offset_range_m > 0, "hough_offset_range_m", "> 0", p.hough_offset_range_m);
   require(p.hough_max_points >= 3, "hough_max_points", ">= 3", p.hough_max_points);
   require(p.max_points == 0 || p.max_points >= 3, "max_points", "0 or >= 3", p.max_points);
+  require(p.track_frames >= 0, "track_frames", ">= 0", p.track_frames);
   require(p.ransac_iterations >= 1, "ransac_iterations", ">= 1", p.ransac_iterations);
 }
 
@@ -127,14 +128,28 @@ GroundPlane GroundEstimator::estimate(const PointCloud& cloud) {
     g.failure = "too few points";
     return g;
   }
+  if (have_last_ && tracked_ < p_.track_frames) {
+    const GroundPlane t = finish(last_, false);
+    if (t.valid && t.inlier_ratio >= 0.8 * searched_ratio_) {
+      ++tracked_;
+      return t;
+    }
+  }
   Plane plane;
   bool degenerate = false;
   const bool found =
       p_.method == GroundParams::Method::hough ? hough(plane) : ransac(plane, degenerate);
   if (!found) {
+    have_last_ = false;
     g.failure = degenerate ? "degenerate" : "no consensus";
     return g;
   }
+  return finish(plane, true);
+}
+
+GroundPlane GroundEstimator::finish(Plane plane, bool searched) {
+  GroundPlane g;
+  if (searched) have_last_ = false;
   const bool spread = refine(plane);
   if (inliers_ < p_.min_points) {
     g.failure = "no consensus";
@@ -145,6 +160,12 @@ GroundPlane GroundEstimator::estimate(const PointCloud& cloud) {
     return g;
   }
   fill(plane, g);
+  last_ = plane;
+  have_last_ = true;
+  if (searched) {
+    tracked_ = 0;
+    searched_ratio_ = g.inlier_ratio;
+  }
   return g;
 }
 

@@ -58,6 +58,10 @@ struct GroundParams {
   // parameters: the real-time loop caps this (firmware config nav.ground.max_points) to keep
   // the stage within its share of the cycle.
   int max_points = 0;
+  // Tracking: for this many frames after a full search, start from the previous plane and only
+  // refine it (0 = search every frame). The ground moves little between frames at 15 Hz; a
+  // refit that loses a fifth of its inlier ratio, or fails, falls back to a full search.
+  int track_frames = 0;
 
   // RANSAC: planes through 3 points drawn by a generator seeded with `seed` at every estimate()
   // (the same cloud always gives the same plane).
@@ -83,6 +87,11 @@ class GroundEstimator {
   struct Plane {  // z = p x + q y + h
     double p = 0.0, q = 0.0, h = 0.0;
   };
+  Plane last_;
+  bool have_last_ = false;
+  int tracked_ = 0;
+  double searched_ratio_ = 0.0;
+  GroundPlane finish(Plane plane, bool searched);
   bool hough(Plane& out);
   bool ransac(Plane& out, bool& degenerate);
   // Least squares z = p x + q y + h on the points within the threshold of `plane`, repeated;

@@ -15,8 +15,10 @@ GlobalMap::GlobalMap(const GlobalMapParams& params) : p_(params) {
   if (!std::isfinite(p_.origin_x) || !std::isfinite(p_.origin_y))
     throw std::invalid_argument("global map: origin must be finite");
   if (!(p_.alpha > 0.f && p_.alpha <= 1.f) ||
-      !(p_.confidence_decay >= 0.f && p_.confidence_decay <= 1.f))
-    throw std::invalid_argument("global map: alpha must be in (0, 1], confidence_decay in [0, 1]");
+      !(p_.confidence_decay >= 0.f && p_.confidence_decay <= 1.f) ||
+      !(p_.clear_rate > 0.f && p_.clear_rate <= 1.f))
+    throw std::invalid_argument(
+        "global map: alpha and clear_rate must be in (0, 1], confidence_decay in [0, 1]");
   inv_res_ = 1.0 / p_.resolution_m;
   const std::size_t n = static_cast<std::size_t>(p_.width) * p_.height;
   cost_.assign(n, 0.f);
@@ -113,14 +115,16 @@ void GlobalMap::write(const VehicleMap& vm, const Pose2& pose) {
   }
 
   // Merge pass over the update bounds.
-  const float decay = p_.confidence_decay, alpha = p_.alpha;
+  const float decay = p_.confidence_decay, alpha = p_.alpha, clear = p_.clear_rate;
   for (int iy = min_iy_; iy <= max_iy_; ++iy) {
     for (int ix = min_ix_; ix <= max_ix_; ++ix) {
       const std::size_t i = idx(ix, iy);
       if (frame_[i] != frame_id_) continue;
       const float nc = obs_cost_[i], nconf = obs_conf_[i];
       if (conf_[i] > 0.f) {
-        const float w = std::min(1.f, alpha * nconf);
+        // Obstacles are sticky: evidence that clears a cell counts clear_rate as much as evidence
+        // that fills it, so a wall seen through the holes of a bush stays a wall.
+        const float w = std::min(1.f, alpha * nconf * (nc < cost_[i] ? clear : 1.f));
         cost_[i] += w * (nc - cost_[i]);
         conf_[i] = std::max(conf_[i] * decay, nconf);
       } else {

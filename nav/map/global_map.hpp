@@ -28,6 +28,7 @@ struct GlobalMapParams {
   // Old confidence is multiplied by this whenever the cell is seen again, so a cell seen
   // confidently long ago yields to weaker but newer evidence: confidence = max(old*decay, new).
   float confidence_decay = 0.95f;
+  float clear_rate = 1.f;  // < 1: lower costs are believed more slowly than higher ones
 };
 
 class GlobalMap {

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cstdlib>
-#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -22,22 +21,32 @@ constexpr Cost kMaxCost = 0x7FFF;
 
 // Clipped x-Sobel of one row (rows above and below clamped at the image border), offset by cap
 // so it fits 0 .. 2 cap. Why this prefilter: block_matcher.hpp.
-void xsobel_row(const cv::Mat& img, int y, int cap, std::uint8_t* __restrict out) {
+void xsobel_span(const std::uint8_t* __restrict a, const std::uint8_t* __restrict b,
+                 const std::uint8_t* __restrict c, int cap, std::uint8_t* __restrict out, int n) {
+  for (int x = 0; x < n; x += kByteLanes) {
+#pragma GCC unroll 1
+    for (int i = 0; i < kByteLanes; ++i) {
+      const int u = x + i;
+      const int v = (a[u + 1] - a[u - 1]) + 2 * (b[u + 1] - b[u - 1]) + (c[u + 1] - c[u - 1]);
+      out[u] = static_cast<std::uint8_t>(std::clamp(v, -cap, cap) + cap);
+    }
+  }
+}
+void xsobel_row(const cv::Mat& img, int y, int cap, std::uint8_t* out) {
   const int w = img.cols;
-  const std::uint8_t* __restrict a = img.ptr<std::uint8_t>(std::max(y - 1, 0));
-  const std::uint8_t* __restrict b = img.ptr<std::uint8_t>(y);
-  const std::uint8_t* __restrict c = img.ptr<std::uint8_t>(std::min(y + 1, img.rows - 1));
+  const std::uint8_t* a = img.ptr<std::uint8_t>(std::max(y - 1, 0));
+  const std::uint8_t* b = img.ptr<std::uint8_t>(y);
+  const std::uint8_t* c = img.ptr<std::uint8_t>(std::min(y + 1, img.rows - 1));
   auto at = [&](int x) {
     const int xl = std::max(x - 1, 0), xr = std::min(x + 1, w - 1);
     const int v = (a[xr] - a[xl]) + 2 * (b[xr] - b[xl]) + (c[xr] - c[xl]);
     return static_cast<std::uint8_t>(std::clamp(v, -cap, cap) + cap);
   };
+  // Whole chunks inside the row (x - 1 and x + 1 exist), the rest one by one.
+  const int chunks = (w - 2) / kByteLanes * kByteLanes;
+  xsobel_span(a + 1, b + 1, c + 1, cap, out + 1, chunks);
   out[0] = at(0);
-  for (int x = 1; x < w - 1; ++x) {
-    const int v = (a[x + 1] - a[x - 1]) + 2 * (b[x + 1] - b[x - 1]) + (c[x + 1] - c[x - 1]);
-    out[x] = static_cast<std::uint8_t>(std::clamp(v, -cap, cap) + cap);
-  }
-  out[w - 1] = at(w - 1);
+  for (int x = chunks + 1; x < w; ++x) out[x] = at(x);
 }
 
 // One column's differences |l - R(x - d)| for every d (r: the mirrored right row from x on) into
@@ -133,10 +142,6 @@ int count_above(const Cost* __restrict cost, Cost limit, int nd) {
   for (int i = 0; i < kLanes; ++i) n = static_cast<Cost>(n + above[i]);
   return n;
 }
-
-}  // namespace
-
-namespace {
 
 DisparityParams checked(DisparityParams p) {
   p.algo = DisparityParams::Algo::rt_bm;
@@ -240,7 +245,6 @@ void BlockMatcher::match_row(float* out) {
     for (int d = 0; d < nd; ++d) start[d] = static_cast<Cost>(start[d] + sums[x * nd + d]);
     texture += texture_cols_[x];
   }
-  int active = kLanes;  // disparities the band columns slide so far
   for (int x = r; x <= last; ++x) {
     const int leaving = x - r - 1;
     const Cost* prev = x > r ? costs + static_cast<std::size_t>(x - 1) * nd : start;
@@ -249,18 +253,7 @@ void BlockMatcher::match_row(float* out) {
     Cost* cost = costs + static_cast<std::size_t>(x) * nd;
     texture += texture_cols_[x + r] - (leaving >= 0 ? texture_cols_[leaving] : 0);
     if (x < first) {
-      // Band columns pair with real right columns only for d <= x - r: slide just the lanes
-      // that hold those, each started, when first needed, from a box sum of its own.
-      const int need = band_disparities(x);
-      if (need > active) {
-        Cost* fresh = costs + static_cast<std::size_t>(x - 1) * nd;
-        std::fill(fresh + active, fresh + need, Cost{0});
-        for (int c = std::max(x - 1 - r, 0); c <= x - 1 + r; ++c)
-          for (int d = active; d < need; ++d)
-            fresh[d] = static_cast<Cost>(fresh[d] + sums[static_cast<std::size_t>(c) * nd + d]);
-        active = need;
-      }
-      slide<false>(prev, in, gone, cost, need);
+      slide<false>(prev, in, gone, cost, nd);
       continue;
     }
     const Least l = slide<true>(prev, in, gone, cost, nd);
@@ -316,6 +309,20 @@ void BlockMatcher::match_row(float* out) {
   }
 }
 
+namespace {
+
+// seen[i] = 1 where d[i] is invalid (<= 0 or NaN).
+void mark_invalid(const float* __restrict d, std::uint8_t* __restrict seen, int n) {
+  int i = 0;
+  for (; i + kByteLanes <= n; i += kByteLanes) {
+#pragma GCC unroll 1
+    for (int k = 0; k < kByteLanes; ++k) seen[i + k] = d[i + k] > 0 ? 0 : 1;
+  }
+  for (; i < n; ++i) seen[i] = d[i] > 0 ? 0 : 1;
+}
+
+}  // namespace
+
 SpeckleFilter::SpeckleFilter(cv::Size size, int min_size, float max_diff)
     : size_(size), min_size_(min_size), max_diff_(max_diff) {
   if (size.width < 3 || size.height < 3)
@@ -344,7 +351,7 @@ void SpeckleFilter::apply(cv::Mat& disparity) {
   // Invalid pixels and the outermost rows and columns start out seen, so they join no blob,
   // and every pixel a blob reaches has its four neighbours inside the image, the left and
   // right ones on its own row: no bounds checks below.
-  for (int i = 0; i < w * h; ++i) seen[i] = d[i] > 0 ? 0 : 1;
+  mark_invalid(d, seen, w * h);
   std::fill_n(seen, w, std::uint8_t{1});
   std::fill_n(seen + (h - 1) * w, w, std::uint8_t{1});
   for (int y = 1; y < h - 1; ++y) seen[y * w] = seen[y * w + w - 1] = 1;

@@ -93,6 +93,7 @@ void BM_FastOdCycle(benchmark::State& state) {
   PointCloud cloud(builder.max_points(size));
   GroundParams gp;
   gp.max_points = 3000;  // as firmware/config/nearfar.yaml runs it
+  gp.track_frames = 10;
   GroundEstimator ground(gp, f.calib);
   VehicleMap map;
   FastOd fastod({}, map.params());

@@ -93,6 +93,39 @@ void BM_StereoSGBM(benchmark::State& state) {
 BENCHMARK(BM_StereoBM)->Arg(160)->Arg(320)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StereoSGBM)->Arg(160)->Arg(320)->Unit(benchmark::kMillisecond);
 
+// rt_bm (our allocation-free block matcher) through the engine, on the grey frames the bare
+// baseline gets. Args: width, num_disparities. rt_bm runs on the calling thread, OpenCV's
+// StereoBM on its worker pool: x_bare_bm_1t is the ratio to StereoBM on one thread, as the
+// firmware runs OpenCV (cv::setNumThreads(0) in main.cpp).
+void BM_RtBlockMatcher(benchmark::State& state) {
+  const int width = static_cast<int>(state.range(0));
+  const Frame& f = frame(width);
+  cv::Mat gl, gr, disp;
+  cv::cvtColor(f.left, gl, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(f.right, gr, cv::COLOR_BGR2GRAY);
+  DisparityParams p;
+  p.algo = DisparityParams::Algo::rt_bm;
+  p.num_disparities = static_cast<int>(state.range(1));
+  DisparityEngine engine(p, gl.size());
+  engine.compute(gl, gr, disp);
+  const double base = bare_bm_seconds(f, p.num_disparities);
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(0);
+  const double base_1t = bare_bm_seconds(f, p.num_disparities);
+  cv::setNumThreads(threads);
+  timed(state, base, [&] {
+    engine.compute(gl, gr, disp);
+    benchmark::DoNotOptimize(disp.data);
+  });
+  state.counters["bare_bm_1t_ms"] = base_1t * 1e3;
+  state.counters["x_bare_bm_1t"] = state.counters["ms"].value / (base_1t * 1e3);
+}
+BENCHMARK(BM_RtBlockMatcher)
+    ->Args({160, 32})
+    ->Args({160, 48})
+    ->Args({320, 48})
+    ->Unit(benchmark::kMillisecond);
+
 void BM_CloudBuild(benchmark::State& state) {
   const int width = static_cast<int>(state.range(0));
   const Frame& f = frame(width);

@@ -1,4 +1,5 @@
-// DisparityEngine on real image pairs from Debian packages, against bare OpenCV matchers with
+// DisparityEngine (OpenCV BM and SGBM, and our rt_bm against bare BM) on real image pairs from
+// Debian packages, against bare OpenCV matchers with
 // OpenCV's own defaults (same num_disparities and block size) on the same pair:
 //  - Middlebury 2014 "Motorcycle" (python3-skimage: skimage.data.stereo_motorcycle), with its
 //    ground-truth disparity (a .npz, read by npz_reader.hpp), evaluated at half size;
@@ -47,7 +48,7 @@ Matcher ours(DisparityParams::Algo algo, int num_disparities, cv::Size size) {
 Matcher bare(DisparityParams::Algo algo, int num_disparities) {
   const int block = DisparityParams{}.block_size;
   cv::Ptr<cv::StereoMatcher> m;
-  if (algo == DisparityParams::Algo::bm) {
+  if (algo != DisparityParams::Algo::sgbm) {
     m = cv::StereoBM::create(num_disparities, block);
   } else {
     m = cv::StereoSGBM::create(0, num_disparities, block, 8 * block * block, 32 * block * block);
@@ -126,8 +127,10 @@ void downscale(const cv::Mat& l, const cv::Mat& r, const cv::Mat& gt, int k, cv:
 
 void compare(const char* pair, const cv::Mat& l, const cv::Mat& r, const cv::Mat& gt,
              int num_disparities, double max_density_loss) {
-  for (auto algo : {DisparityParams::Algo::bm, DisparityParams::Algo::sgbm}) {
-    const char* name = algo == DisparityParams::Algo::bm ? "BM" : "SGBM";
+  using Algo = DisparityParams::Algo;
+  for (auto algo : {Algo::bm, Algo::sgbm, Algo::rt_bm}) {
+    // Our own block matcher (rt_bm) answers to bare OpenCV StereoBM.
+    const char* name = algo == Algo::bm ? "BM" : algo == Algo::sgbm ? "SGBM" : "rt_bm";
     SCOPED_TRACE(name);
     const Matcher mine = ours(algo, num_disparities, l.size()), base = bare(algo, num_disparities);
     cv::Mat dm, db;
