@@ -39,9 +39,13 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
     std::int64_t now = clock_.now_ns();
     sup_.heartbeat(now);
     ++stats_.polls;
-    // Drives that were quick-stopped by the supervisor come back once it has cleared.
-    if (!sup_.tripped() && dev_.drive.drive_state() == hal::DriveState::quick_stop)
+    // Drives that the supervisor quick-stopped come back once it has cleared; a quick stop
+    // from anyone else (an operator's estop) is not the loop's to undo.
+    if (!sup_.tripped() && sup_.trips() > trips_handled_ &&
+        dev_.drive.drive_state() == hal::DriveState::quick_stop) {
       dev_.drive.activate();
+      trips_handled_ = sup_.trips();
+    }
     if (dev_.pose.read_latest(pose_)) {
       poses_.push(pose_);
       if (rec_) rec_->record(pose_);

@@ -97,6 +97,7 @@ class ControlLoop {
   History<hal::BumperState> bumps_;
   bool have_frame_ = false;
   std::int64_t stall_at_ = -1, stall_ns_ = 0;
+  std::uint64_t trips_handled_ = 0;  // supervisor trips whose quick stop the loop has undone
 };
 
 }  // namespace nearfar::firmware

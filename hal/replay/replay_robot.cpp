@@ -239,11 +239,12 @@ class Impl final : public ReplayRobot {
   }
   const std::vector<hal::WheelCommand>& commanded() const override { return drive_.commanded(); }
 
-  // Stamp of the first recorded command at or after t, or -1.
-  std::int64_t next_command_at_or_after(std::int64_t t) {
+  // Stamp of the recorded command that the replayed loop will issue next (the n-th recorded
+  // command once n have been issued), or -1 past the recording's commands.
+  std::int64_t next_command_stamp() const {
     const std::vector<StampedRecord>& cmds = log_.streams[kCommands];
-    while (command_cursor_ < cmds.size() && cmds[command_cursor_].stamp_ns < t) ++command_cursor_;
-    return command_cursor_ < cmds.size() ? cmds[command_cursor_].stamp_ns : -1;
+    const std::size_t n = drive_.commanded().size();
+    return n < cmds.size() ? cmds[n].stamp_ns : -1;
   }
 
   // Delivers every record stamped <= t. Within a stream only the newest matters to a
@@ -293,14 +294,13 @@ class Impl final : public ReplayRobot {
   ReplayBumper bumper_;
   ReplayClock clock_;
   std::array<std::size_t, kStreamCount> cursor_{};
-  std::size_t command_cursor_ = 0;
 };
 
 void ReplayClock::charge(std::int64_t compute_ns) {
   if (compute_ns <= 0) return;
-  const std::int64_t recorded = impl_.next_command_at_or_after(now_);
+  const std::int64_t recorded = impl_.next_command_stamp();
   constexpr std::int64_t kMaxCycle = 2'000'000'000;
-  if (recorded >= 0 && recorded - now_ <= kMaxCycle) {
+  if (recorded >= now_ && recorded - now_ <= kMaxCycle) {
     sleep_until(recorded);
     return;
   }
