@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdlib>
 #include <new>
+#include <vector>
 
 namespace {
 std::atomic<bool> g_counting{false};
@@ -114,6 +115,17 @@ Allocations count_allocations(F&& f) {
   f();
   g_counting = false;
   return {g_news.load(), kCountsMalloc ? g_mallocs.load() : -1};
+}
+
+// Operator-new calls of a probe that makes exactly two (a vector object and its buffer): a
+// test asserts it to show the counter counts. Through a volatile so it cannot be elided.
+inline long probe_news() {
+  return count_allocations([] {
+           static std::vector<int>* volatile probe = nullptr;
+           probe = new std::vector<int>(8);
+           delete probe;
+         })
+      .news;
 }
 
 }  // namespace

@@ -17,26 +17,7 @@
 using namespace nearfar;
 using namespace nearfar::sim;
 
-// Heap allocations on this thread while `g_count_allocs` is set: detect() must make none.
-namespace {
-thread_local bool g_count_allocs = false;
-thread_local long g_allocs = 0;
-}  // namespace
-void* operator new(std::size_t n) {
-  if (g_count_allocs) ++g_allocs;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-// GCC sees free() in an operator delete and cannot tell that the matching new is ours.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-#pragma GCC diagnostic pop
+#include "alloc_probe.hpp"
 
 namespace {
 
@@ -335,20 +316,15 @@ TEST(FastOd, DetectAllocatesNothing) {
   VehicleMap map;
   FastOd od({}, map.params());
   GroundPlane invalid;
-  g_allocs = 0;
-  g_count_allocs = true;
-  // The counter itself works (stored through a volatile so the optimiser cannot elide it).
-  static std::vector<int>* volatile probe = nullptr;
-  probe = new std::vector<int>(10);
-  g_count_allocs = false;
-  delete probe;
-  ASSERT_EQ(g_allocs, 2);
-  g_allocs = 0;
-  g_count_allocs = true;
-  od.detect(cloud, flat_ground(), map);
-  od.detect(cloud, invalid, map);
-  g_count_allocs = false;
-  EXPECT_EQ(g_allocs, 0);
+  ASSERT_EQ(probe_news(), 2);  // the counter itself works
+  const Allocations a = count_allocations([&] {
+    od.detect(cloud, flat_ground(), map);
+    od.detect(cloud, invalid, map);
+  });
+  EXPECT_EQ(a.news, 0);
+  if (a.mallocs >= 0) {
+    EXPECT_EQ(a.mallocs, 0);
+  }
   EXPECT_GT(summarize(map).lethal, 10);
 }
 

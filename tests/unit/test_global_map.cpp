@@ -16,47 +16,7 @@
 #include "nav/map/map_export.hpp"
 #include "nav/map/vehicle_map.hpp"
 
-// Counts operator new on this test's thread while `g_watch` is set: write() must not allocate.
-// (Every form is replaced so that new and delete always pair up, also under ASan.)
-namespace {
-thread_local bool g_watch = false;
-int g_news = 0;
-void* counted(std::size_t n) {
-  if (g_watch) ++g_news;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-}  // namespace
-void* operator new(std::size_t n) {
-  return counted(n);
-}
-void* operator new[](std::size_t n) {
-  return counted(n);
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  return std::malloc(n ? n : 1);
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  return std::malloc(n ? n : 1);
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
+#include "alloc_probe.hpp"
 
 namespace {
 
@@ -186,17 +146,14 @@ TEST(GlobalMap, WriteDoesNotAllocate) {
   VehicleMap vm;
   fill(vm, 40.0, {10.0, 1.0}, 0.5);
   m.write(vm, {0, 0, 0});
-  g_news = 0;
-  g_watch = true;
-  for (int k = 0; k < 3; ++k) m.write(vm, {0.1 * k, 0.2 * k, 0.3 * k});
-  g_watch = false;
-  EXPECT_EQ(g_news, 0);
-  // The counter itself works.
-  g_watch = true;
-  auto* probe = new std::vector<int>(8);
-  g_watch = false;
-  delete probe;
-  EXPECT_EQ(g_news, 2);
+  const Allocations a = count_allocations([&] {
+    for (int k = 0; k < 3; ++k) m.write(vm, {0.1 * k, 0.2 * k, 0.3 * k});
+  });
+  EXPECT_EQ(a.news, 0);
+  if (a.mallocs >= 0) {
+    EXPECT_EQ(a.mallocs, 0);
+  }
+  EXPECT_EQ(probe_news(), 2);  // the counter itself works
 }
 
 TEST(GlobalMap, RejectsBadParams) {

@@ -17,26 +17,7 @@
 using namespace nearfar;
 using namespace nearfar::sim;
 
-// Heap allocations on this thread while `g_count_allocs` is set: estimate() must make none.
-namespace {
-thread_local bool g_count_allocs = false;
-thread_local long g_allocs = 0;
-}  // namespace
-void* operator new(std::size_t n) {
-  if (g_count_allocs) ++g_allocs;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-// GCC sees free() in an operator delete and cannot tell that the matching new is ours.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-#pragma GCC diagnostic pop
+#include "alloc_probe.hpp"
 
 namespace {
 
@@ -463,25 +444,22 @@ TEST(GroundPlane, EstimateAllocatesNothing) {
   PointCloud big(4 * f.cloud.size());
   for (int k = 0; k < 4; ++k)
     for (const CloudPoint& p : f.cloud) big.push(p);
-  g_allocs = 0;
-  g_count_allocs = true;
-  std::vector<int>* probe = new std::vector<int>(10);  // the counter itself works
-  g_count_allocs = false;
-  EXPECT_EQ(probe->size(), 10u);
-  delete probe;
-  ASSERT_EQ(g_allocs, 2);
+  ASSERT_EQ(probe_news(), 2);  // the counter itself works
   for (Method m : {Method::hough, Method::ransac}) {
     GroundParams gp;
     gp.method = m;
     GroundEstimator est(gp, r.calibration());
-    g_allocs = 0;
-    g_count_allocs = true;
-    const GroundPlane g1 = est.estimate(f.cloud);
-    const GroundPlane g2 = est.estimate(walls);
-    const GroundPlane g3 = est.estimate(empty);
-    const GroundPlane g4 = est.estimate(big);
-    g_count_allocs = false;
-    EXPECT_EQ(g_allocs, 0);
+    GroundPlane g1, g2, g3, g4;
+    const Allocations a = count_allocations([&] {
+      g1 = est.estimate(f.cloud);
+      g2 = est.estimate(walls);
+      g3 = est.estimate(empty);
+      g4 = est.estimate(big);
+    });
+    EXPECT_EQ(a.news, 0);
+    if (a.mallocs >= 0) {
+      EXPECT_EQ(a.mallocs, 0);
+    }
     EXPECT_TRUE(g1.valid);
     EXPECT_FALSE(g2.valid);
     EXPECT_FALSE(g3.valid);

@@ -12,47 +12,7 @@
 #include "nav/plan/ray_caster.hpp"
 #include "nav/plan/steering.hpp"
 
-// Counts operator new on this test's thread while `g_watch` is set: the per-frame planners
-// must not allocate. (Every form is replaced so that new and delete pair up, also under ASan.)
-namespace {
-thread_local bool g_watch = false;
-int g_news = 0;
-void* counted(std::size_t n) {
-  if (g_watch) ++g_news;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-}  // namespace
-void* operator new(std::size_t n) {
-  return counted(n);
-}
-void* operator new[](std::size_t n) {
-  return counted(n);
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  return std::malloc(n ? n : 1);
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  return std::malloc(n ? n : 1);
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
+#include "alloc_probe.hpp"
 
 namespace {
 
@@ -472,17 +432,14 @@ TEST(Planner, PerFrameCallsDoNotAllocate) {
   const VehicleMap vm = seen(10.0, [](double x, double y) { return std::hypot(x - 3, y) < 0.5; });
   wall(loop.global, 8.0, 8.4, -15.0, 3.0);
   loop.step(vm, {0, 0, 0}, {20, 0});
-  g_news = 0;
-  g_watch = true;
-  for (int k = 0; k < 3; ++k) loop.step(vm, {0.2 * k, 0.1 * k, 0.05 * k}, {20, 0});
-  g_watch = false;
-  EXPECT_EQ(g_news, 0);
-  // The counter itself works.
-  g_watch = true;
-  auto* probe = new std::vector<int>(8);
-  g_watch = false;
-  delete probe;
-  EXPECT_EQ(g_news, 2);
+  const Allocations a = count_allocations([&] {
+    for (int k = 0; k < 3; ++k) loop.step(vm, {0.2 * k, 0.1 * k, 0.05 * k}, {20, 0});
+  });
+  EXPECT_EQ(a.news, 0);
+  if (a.mallocs >= 0) {
+    EXPECT_EQ(a.mallocs, 0);
+  }
+  EXPECT_EQ(probe_news(), 2);  // the counter itself works
 }
 
 }  // namespace
