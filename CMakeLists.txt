@@ -12,6 +12,7 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 
 option(NEARFAR_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(NEARFAR_BUILD_TESTS "Build the unit, HIL and benchmark tests" ON)
+option(NEARFAR_FUZZ "Build the libFuzzer targets in tests/fuzz (Clang only; see scripts/fuzz)" OFF)
 # The x86-64 instruction level of our code (not of Debian's libraries). x86-64-v2 (SSE4.2,
 # every x86 CPU since 2009, every x86 single-board computer) gives the block matcher the 128-bit
 # blends and unsigned minima that ARM's NEON has and SSE2 lacks; "" = the compiler's default.
@@ -45,4 +46,7 @@ add_subdirectory(tools)
 if(NEARFAR_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(NEARFAR_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -7,7 +7,7 @@ list(REMOVE_ITEM NEARFAR_FIRMWARE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/rt/alloc_counter.cpp)
 add_library(nearfar_firmware ${NEARFAR_FIRMWARE_SOURCES})
 target_include_directories(nearfar_firmware PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(nearfar_firmware PUBLIC nearfar_sim nearfar_nav nearfar_replay PRIVATE nearfar_warnings)
+target_link_libraries(nearfar_firmware PUBLIC nearfar_sim nearfar_nav nearfar_replay nearfar_hal_linux PRIVATE nearfar_warnings)
 
 add_executable(nearfard main.cpp rt/alloc_counter.cpp)
 target_link_libraries(nearfard PRIVATE nearfar_firmware nearfar_warnings)

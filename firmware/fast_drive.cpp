@@ -45,30 +45,33 @@ NavParams nav_params_for(const RobotConfig& config, const sim::World& world,
   return np;
 }
 
-RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Options& options) {
+RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Options& options,
+                   const DeviceOverrides& overrides) {
+  hal::RangeScanner& laser = overrides.laser ? *overrides.laser : robot.laser();
+  hal::DriveBase& drive = overrides.drive ? *overrides.drive : robot.drive();
   RunResult r;
   r.seed = robot.params().seed;
   r.has_loop = true;
   const sim::World& world = robot.world();
   hal::Clock& clock = robot.clock();
   const NearMode mode = near_mode_of(options.mode);
-  Navigator nav(nav_params_for(config, world, robot.drive().limits(), robot.laser().mount(), mode),
+  Navigator nav(nav_params_for(config, world, drive.limits(), laser.mount(), mode),
                 robot.camera().calibration(), world.goal);
-  Supervisor sup(robot.drive(), config.supervisor_timeout_ns, config.supervisor_clear_ns);
+  Supervisor sup(drive, config.supervisor_timeout_ns, config.supervisor_clear_ns);
   std::unique_ptr<Recorder> recorder;
   if (!options.record.empty()) {
     RecorderConfig rc;
     rc.dir = options.record + "/seed_" + std::to_string(r.seed);
     rc.calibration = robot.camera().calibration();
-    rc.scanner_mount = robot.laser().mount();
-    rc.drive_limits = robot.drive().limits();
+    rc.scanner_mount = laser.mount();
+    rc.drive_limits = drive.limits();
     rc.description = "nearfard --mode " + options.mode + ", world " + world.name + ", seed " +
                      std::to_string(r.seed);
     recorder = std::make_unique<Recorder>(rc, clock);
     recorder->start();
   }
-  for (hal::Device* d : std::initializer_list<hal::Device*>{
-           &robot.camera(), &robot.laser(), &robot.drive(), &robot.pose(), &robot.bumper()})
+  for (hal::Device* d : std::initializer_list<hal::Device*>{&robot.camera(), &laser, &drive,
+                                                            &robot.pose(), &robot.bumper()})
     if (!d->activate()) r.events.push_back(std::string(d->name()) + ": refused to activate");
 
   if (recorder && clock.lockstep()) {
@@ -96,8 +99,8 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
     });
   }
   ControlLoop loop(config.loop,
-                   {robot.camera(), robot.drive(), robot.pose(), robot.bumper(),
-                    mode == NearMode::vision ? nullptr : &robot.laser()},
+                   {robot.camera(), drive, robot.pose(), robot.bumper(),
+                    mode == NearMode::vision ? nullptr : &laser},
                    clock, nav, sup, recorder.get());
   // The fusion pictures leave the loop through a ring and are drawn and written here, on a
   // SCHED_OTHER thread (a full ring drops a picture, never delays the loop).
@@ -141,7 +144,7 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
   done = true;
   if (supervisor_thread.joinable()) supervisor_thread.join();
   if (pictures.joinable()) pictures.join();
-  robot.drive().command({0.0, 0.0, clock.now_ns()});
+  drive.command({0.0, 0.0, clock.now_ns()});
   robot.stop();
   if (recorder) recorder->stop();
 

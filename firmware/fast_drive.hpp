@@ -20,6 +20,14 @@ NavParams nav_params_for(const RobotConfig& config, const sim::World& world,
                          const hal::DriveLimits& limits, const hal::ScannerMount& laser = {},
                          NearMode mode = NearMode::vision);
 
-RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Options& options);
+// The laser and drive the loop uses instead of the simulator's own (--hal mixed: the real
+// drivers, talking to the simulator's emulators). Null members keep the simulator's device.
+struct DeviceOverrides {
+  hal::RangeScanner* laser = nullptr;
+  hal::DriveBase* drive = nullptr;
+};
+
+RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Options& options,
+                   const DeviceOverrides& overrides = {});
 
 }  // namespace nearfar::firmware

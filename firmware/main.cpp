@@ -10,6 +10,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "firmware/fast_drive.hpp"
+#include "firmware/linux_run.hpp"
+#include "firmware/mixed_devices.hpp"
 #include "firmware/options.hpp"
 #include "firmware/replay_run.hpp"
 #include "firmware/report.hpp"
@@ -57,6 +59,11 @@ int main(int argc, char** argv) {
     }
     config = firmware::load_robot_config(opt.config);
     if (opt.hal == "replay") return firmware::replay_main(opt, config);
+    if (opt.hal == "linux") {
+      rt::lock_memory();
+      cv::setNumThreads(0);
+      return firmware::linux_main(opt, config);
+    }
     world_file = sim::resolve_world(opt.world);
     world = sim::load_world(world_file);
     if (!opt.script.empty()) script = firmware::load_script(opt.script);
@@ -77,7 +84,22 @@ int main(int argc, char** argv) {
       p.seed = opt.seed + static_cast<std::uint64_t>(i);
       p.realtime = opt.realtime;
       p.faults = opt.faults;
+      if (opt.hal == "mixed") p.wire = firmware::mixed_wire_params(config);
       auto robot = sim::make_sim_robot(world, p);
+      if (opt.hal == "mixed") {
+        std::string can_log;
+        if (!opt.out.empty()) {
+          std::filesystem::create_directories(opt.out);
+          can_log = opt.out + "/can_" + std::to_string(p.seed) + ".log";
+          std::filesystem::remove(can_log);
+        }
+        firmware::MixedDevices wired(*robot, config, can_log);
+        wired.start();
+        runs.push_back(firmware::run_fast(*robot, config, opt, wired.overrides()));
+        wired.stop();
+        wired.report_into(runs.back().events);
+        continue;
+      }
       if (opt.dump > 0) install_dump(*robot, opt);
       // --dump and --script use the scripted drive: they are about the sensors, not the brain.
       const bool scripted = opt.mode == "route" || opt.dump > 0 || !script.empty();

@@ -98,6 +98,8 @@ class Navigator {
   const RayFan& fan() const { return fan_; }
   const StereoCalibration& fastod_calibration() const { return rect_.calibration(); }
   Vec2 goal() const { return goal_; }
+  // The pose of the newest good pose estimate step() was given.
+  const Pose2& last_pose() const { return last_pose_; }
 
  private:
   NavParams p_;

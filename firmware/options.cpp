@@ -22,13 +22,19 @@ T number(std::string_view opt, std::string_view text) {
 }  // namespace
 
 std::string usage() {
-  return "usage: nearfard [--hal sim|replay] [--log DIR] [--world NAME|FILE] [--mode "
+  return "usage: nearfard [--hal sim|mixed|linux|replay] [--log DIR] [--goal X,Y] [--world "
+         "NAME|FILE] [--mode "
          "fast|fused|laser|route]\n"
          "                [--config FILE] [--record DIR] [--stall AT+DURATION]\n"
          "                [--script FILE] [--seed S] [--runs N] [--realtime] [--max-time SECONDS]\n"
          "                [--out DIR] [--dump N] [--fault "
          "DEVICE:KIND@START[+DURATION][,p=P][,x=M]]...\n"
          "  --hal sim     the simulated robot (hal/sim); --hal replay --log DIR: a recording\n"
+         "  --hal mixed   the simulated robot, but the laser through the SCIP 2.0 driver from a\n"
+         "                URG-04LX emulator on a pty and the wheels through the CiA 402 master\n"
+         "                to two drive emulators on a CAN bus (--out DIR: DIR/can_SEED.log)\n"
+         "  --hal linux   the real robot: the devices of the config's devices: section; drives\n"
+         "                to --goal X,Y (metres, x ahead and y left of where it starts)\n"
          "  --mode fast   FAST-OD, vehicle and global maps, ray casting + A* on rays (default)\n"
          "  --mode fused  FAST-OD plus the laser + stereo occupancy grid and VFH+ (Kumar et al.)\n"
          "  --mode laser  the laser's map alone with VFH+, for comparison\n"
@@ -78,7 +84,15 @@ Options parse_options(int argc, const char* const* argv) {
       o.faults.push_back(sim::parse_fault_arg(value()));
     else if (a == "--log")
       o.log = value();
-    else if (a == "--record")
+    else if (a == "--goal") {
+      const std::string_view v = value();
+      const auto comma = v.find(',');
+      if (comma == std::string_view::npos)
+        throw std::invalid_argument("--goal: expected X,Y in metres, e.g. 30,0");
+      o.goal_x = number<double>(a, v.substr(0, comma));
+      o.goal_y = number<double>(a, v.substr(comma + 1));
+      o.has_goal = true;
+    } else if (a == "--record")
       o.record = value();
     else if (a == "--stall") {
       const std::string_view v = value();
@@ -90,9 +104,15 @@ Options parse_options(int argc, const char* const* argv) {
     } else
       throw std::invalid_argument("unknown option '" + std::string(a) + "'");
   }
-  if (o.hal != "sim" && o.hal != "replay")
-    throw std::invalid_argument("--hal " + o.hal +
-                                ": not available yet (this build has: sim, replay)");
+  if (o.hal != "sim" && o.hal != "replay" && o.hal != "mixed" && o.hal != "linux")
+    throw std::invalid_argument("--hal " + o.hal + ": unknown (sim, mixed, linux, replay)");
+  if (o.hal == "linux" && (!o.has_goal || o.mode == "route" || o.runs != 1 || o.realtime))
+    throw std::invalid_argument(
+        "--hal linux drives the real robot once, in real time, to --goal X,Y (metres from where "
+        "it starts) in mode fast, fused or laser");
+  if (o.hal == "mixed" && (o.mode == "route" || !o.script.empty() || o.dump > 0))
+    throw std::invalid_argument(
+        "--hal mixed runs the perception modes (fast, fused, laser), not route/--script/--dump");
   if (o.hal == "replay" && o.log.empty())
     throw std::invalid_argument("--hal replay needs --log DIR");
   if (o.mode != "route" && o.mode != "fast" && o.mode != "fused" && o.mode != "laser")

@@ -10,7 +10,7 @@
 namespace nearfar::firmware {
 
 struct Options {
-  std::string hal = "sim";    // sim, or replay (a recorded log through the same pipeline)
+  std::string hal = "sim";    // sim; mixed (real drivers, emulated devices); replay (a recording)
   std::string mode = "fast";  // fast: FAST-OD + planners; route: the scripted drive
   std::string log;            // --hal replay: the log directory
   std::string record;         // record every run's sensor inputs under this directory
@@ -25,6 +25,10 @@ struct Options {
   double max_time_s = 300.0;
   int dump = 0;  // write the first N frames (and stop)
   std::vector<sim::FaultSpec> faults;
+  // --hal linux: the goal in the odometry frame the robot starts in (x ahead, y left), and how
+  // close counts as there.
+  bool has_goal = false;
+  double goal_x = 0.0, goal_y = 0.0, goal_radius_m = 1.0;
   bool help = false;
 };
 

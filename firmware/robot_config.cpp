@@ -1,34 +1,10 @@
 #include "firmware/robot_config.hpp"
 
+#include "firmware/config_fields.hpp"
 #include "nav/core/yaml.hpp"
 
 namespace nearfar::firmware {
 namespace {
-
-// Reads an optional number into `v`, refusing values outside [lo, hi].
-void num(const yaml::Node& sec, const char* key, double& v, double lo, double hi) {
-  const yaml::Node* n = sec.find(key);
-  if (!n || n->is_null()) return;
-  const double x = n->as_double();
-  if (!(x >= lo && x <= hi))
-    n->fail("must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
-            n->scalar());
-  v = x;
-}
-
-void integer(const yaml::Node& sec, const char* key, int& v, int lo, int hi) {
-  double d = v;
-  num(sec, key, d, lo, hi);
-  if (const yaml::Node* n = sec.find(key); n && d != static_cast<int>(d))
-    n->fail("must be an integer");
-  v = static_cast<int>(d);
-}
-
-void milliseconds(const yaml::Node& sec, const char* key, std::int64_t& ns, double lo, double hi) {
-  double ms = static_cast<double>(ns) / 1e6;
-  num(sec, key, ms, lo, hi);
-  ns = static_cast<std::int64_t>(ms * 1e6);
-}
 
 // nav.near: Kumar et al.'s fusion and VFH+ (--mode fused / laser).
 void near_section(const yaml::Node& n, NearParams& p) {
@@ -86,15 +62,15 @@ void near_section(const yaml::Node& n, NearParams& p) {
   }
 }
 
-}  // namespace
-
-RobotConfig load_robot_config(const std::string& path) {
+// One reader for both entry points, so that a file and the same text in memory give the same
+// config and the same errors.
+RobotConfig from_root(const yaml::Node& root) {
   RobotConfig c;
-  if (path.empty()) return c;
-  const yaml::Node root = yaml::load_file(path);
   if (root.is_null()) return c;
   if (!root.is_mapping()) root.fail("expected a mapping of sections");
-  root.expect_keys({"camera", "laser", "drive", "body", "sim", "control", "loop", "nav"});
+  root.expect_keys(
+      {"camera", "laser", "drive", "body", "sim", "control", "loop", "nav", "devices"});
+  if (const yaml::Node* d = root.find("devices")) parse_device_config(*d, c.devices);
   auto& s = c.sim;
   if (const yaml::Node* n = root.find("camera")) {
     n->expect_keys({"width", "height", "hfov_deg", "baseline_m", "mount_x_m", "mount_y_m",
@@ -222,6 +198,17 @@ RobotConfig load_robot_config(const std::string& path) {
     }
   }
   return c;
+}
+
+}  // namespace
+
+RobotConfig load_robot_config(const std::string& path) {
+  if (path.empty()) return RobotConfig{};
+  return from_root(yaml::load_file(path));
+}
+
+RobotConfig parse_robot_config(std::string_view text, const std::string& name) {
+  return from_root(yaml::parse(text, name));
 }
 
 }  // namespace nearfar::firmware

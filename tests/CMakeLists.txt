@@ -9,9 +9,18 @@ function(nearfar_test name)
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main nearfar_warnings)
   target_compile_definitions(${name} PRIVATE
     NEARFAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" NEARFAR_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # A GTEST_SKIP() is a visible SKIP in ctest's report, never a pass.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900
+                       SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()
 
 add_subdirectory(unit)
 add_subdirectory(hil)
 add_subdirectory(bench)
+
+# tests/kernel: the drivers against real vcan and vivid in a QEMU guest, in one boot (run.sh
+# exits 77 = SKIP when qemu/mmdebstrap or the Debian mirror are not available).
+add_test(NAME kernel_guest
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/kernel/run.sh ${PROJECT_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR}/tests/kernel/tests.txt)
+set_tests_properties(kernel_guest PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800)

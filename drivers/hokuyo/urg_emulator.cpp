@@ -303,9 +303,11 @@ void UrgEmulator::handle_scan_request(std::string_view echo, std::string_view cm
 }
 
 void UrgEmulator::emit_due_scans(std::int64_t now_ns) {
-  if (!job_.active || now_ns < next_scan_ns_) return;
-  // A poll that came late gets the latest revolution only: the unit does not queue scans.
-  const std::int64_t t = now_ns / kScanPeriodNs * kScanPeriodNs;
+  // A revolution's scan goes out once the revolution is complete, stamped with its start (step
+  // 0), as a unit can only send what it has measured. A poll that came late gets the latest
+  // complete revolution only: the unit does not queue scans.
+  if (!job_.active || now_ns < next_scan_ns_ + kScanPeriodNs) return;
+  const std::int64_t t = (now_ns / kScanPeriodNs - 1) * kScanPeriodNs;
   next_scan_ns_ = t + kScanPeriodNs;
   if (job_.skip > 0) {
     --job_.skip;

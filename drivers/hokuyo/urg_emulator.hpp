@@ -3,8 +3,10 @@
 // the scip codec) runs unchanged against it in tests and in simulation, as ArduPilot SITL does
 // with its serial rangefinders. Replies are built with the codec's checksum/encode_chars.
 //
-// Time is injected: the owner calls poll(now_ns) regularly; scans come out at each 100 ms
-// revolution boundary of now_ns (t = k * 100 ms) and the 24-bit device clock is
+// Time is injected: the owner calls poll(now_ns) regularly; revolutions start at each 100 ms
+// boundary of now_ns (t = k * 100 ms), a revolution's scan goes out when it is complete (at
+// t + 100 ms) stamped with and measured at its start t (the range source is asked for t), and
+// the 24-bit device clock is
 // (clock_offset_ms + now_ns / 1 ms) mod 2^24, so it wraps the way a unit running ~4.66 h does.
 //
 // Where the real unit is unspecified or this emulator simplifies (see also the .cpp):

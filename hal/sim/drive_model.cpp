@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace nearfar::sim {
 namespace {
@@ -41,6 +42,14 @@ void DiffDriveModel::set_target(double left_mps, double right_mps) {
   target_r_ = std::clamp(right_mps, -p_.max_speed_mps, p_.max_speed_mps);
 }
 
+void DiffDriveModel::follow(double left_mps, double right_mps) {
+  blocked_ = false;
+  follow_ = true;
+  quick_stop_ = false;
+  target_l_ = std::clamp(left_mps, -p_.max_speed_mps, p_.max_speed_mps);
+  target_r_ = std::clamp(right_mps, -p_.max_speed_mps, p_.max_speed_mps);
+}
+
 void DiffDriveModel::quick_stop() {
   quick_stop_ = true;
   target_l_ = target_r_ = 0.0;
@@ -59,7 +68,9 @@ void DiffDriveModel::halt() {
 
 Pose2 DiffDriveModel::step(double dt, double slip, std::mt19937_64& rng) {
   if (!(dt > 0.0)) return {};
-  const double rate = quick_stop_ ? p_.quick_stop_decel_mps2 : p_.max_accel_mps2;
+  const double rate = follow_       ? std::numeric_limits<double>::infinity()
+                      : quick_stop_ ? p_.quick_stop_decel_mps2
+                                    : p_.max_accel_mps2;
   const double dl = target_l_ - v_l_, dr = target_r_ - v_r_;
   const double change = std::max(std::fabs(dl), std::fabs(dr));
   // Both wheels change in proportion, so that they reach their targets together: from rest (or

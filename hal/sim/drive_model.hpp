@@ -32,6 +32,10 @@ class DiffDriveModel {
   // holds at rest until release_quick_stop()), as a CiA 402 drive in quick-stop ignores
   // velocity set-points. Clears blocked().
   void set_target(double left_mps, double right_mps);
+  // Wheels driven by drives that run their own ramps (the CiA 402 emulators of --hal mixed):
+  // the speeds are reached within the next step, whatever the ramp, and quick stop does not
+  // apply (the drives do it). Clears blocked().
+  void follow(double left_mps, double right_mps);
   // A normal (ramped) stop: the same as set_target(0, 0).
   void stop() { set_target(0.0, 0.0); }
   // Ramps both wheels to rest at quick_stop_decel and holds them there.
@@ -71,6 +75,7 @@ class DiffDriveModel {
   double v_l_ = 0.0, v_r_ = 0.0;
   double enc_l_ = 0.0, enc_r_ = 0.0;  // exact wheel rotation travel, metres
   bool quick_stop_ = false;
+  bool follow_ = false;  // speeds come from follow(): no ramp of our own
   bool blocked_ = false;
 };
 

@@ -5,6 +5,7 @@
 #include <deque>
 
 #include "hal/sim/sim_devices.hpp"
+#include "hal/sim/wire_laser.hpp"
 
 namespace nearfar::sim {
 namespace {
@@ -98,6 +99,8 @@ class Impl final : public SimRobot {
     scan_period_ns_ = to_ns(p.laser.revolution_s);
     odo_period_ns_ = to_ns(1.0 / p.odometry_hz);
     pose_period_ns_ = to_ns(1.0 / p.pose_hz);
+    if (p.wire.laser) wire_laser_ = std::make_unique<WireLaser>(p.laser);
+    if (p.wire.drive) wire_drive_ = std::make_unique<WireDrive>(p.wire.drive_params);
   }
   ~Impl() override { stop(); }
 
@@ -112,6 +115,12 @@ class Impl final : public SimRobot {
   const World& world() const override { return world_; }
   const SimRobotParams& params() const override { return params_; }
   void set_frame_tap(FrameTap tap) override { tap_ = std::move(tap); }
+  drivers::can::InprocBus* can_bus() override {
+    return wire_drive_ ? &wire_drive_->bus() : nullptr;
+  }
+  std::string laser_device() const override {
+    return wire_laser_ ? wire_laser_->device_path() : std::string();
+  }
   void add_periodic(std::int64_t period_ns, std::function<void(std::int64_t)> task) override {
     periodic_.push_back({period_ns, t_ + period_ns, std::move(task)});
   }
@@ -174,6 +183,12 @@ class Impl final : public SimRobot {
   }
 
   void step_drive(const FaultNow& f) {
+    if (wire_drive_) {
+      // The drives on the wire decide; the wheels follow what the emulated motors do.
+      wire_drive_->step(t_, f.fault, f.disconnect);
+      drive_model_.follow(wire_drive_->left_mps(), wire_drive_->right_mps());
+      return;
+    }
     // Requests from the firmware, applied in the order a drive controller would.
     const std::uint32_t en = shared_.enable_req.load(), dis = shared_.disable_req.load();
     const std::uint32_t qs = shared_.quick_stop_req.load(), rs = shared_.reset_req.load();
@@ -294,10 +309,12 @@ class Impl final : public SimRobot {
       s.seq = ++scan_seq_;
       const bool dropped = fl.drop > 0.0 && unit(rng_[kLaser]) < fl.drop;
       if (!fl.freeze && !fl.disconnect && !dropped) shared_.scans.publish();
+      if (wire_laser_) wire_laser_->offer(s, dropped);
       next_scan_ += scan_period_ns_;
       std::lock_guard<std::mutex> lock(truth_mutex_);
       ++truth_.scans;
     }
+    if (wire_laser_) wire_laser_->step(t_, fl.disconnect, fl.freeze);
     if (t_ >= next_odo_ && !faults_at(kDrive, ts).disconnect) {
       next_odo_ += odo_period_ns_;
       hal::WheelOdometry& o = shared_.odometry.write_buffer();
@@ -386,6 +403,8 @@ class Impl final : public SimRobot {
     std::function<void(std::int64_t)> task;
   };
   std::vector<Periodic> periodic_;
+  std::unique_ptr<WireLaser> wire_laser_;
+  std::unique_ptr<WireDrive> wire_drive_;
   mutable std::mutex truth_mutex_;
   Truth truth_;
   std::atomic<bool> running_{false};

@@ -27,10 +27,18 @@
 #include "hal/sim/laser_model.hpp"
 #include "hal/sim/pose_model.hpp"
 #include "hal/sim/renderer.hpp"
+#include "hal/sim/wire_drive.hpp"
 #include "hal/sim/world.hpp"
 #include "hal/stereo_camera.hpp"
 
 namespace nearfar::sim {
+
+// --hal mixed: devices served on the wire by emulators of the real ones, for the real drivers.
+struct WireParams {
+  bool laser = false;  // a URG-04LX emulator on a pty (hal/sim/wire_laser.hpp)
+  bool drive = false;  // two CiA 402 drive emulators on a CAN bus (hal/sim/wire_drive.hpp)
+  WireDriveParams drive_params;
+};
 
 struct SimRobotParams {
   CameraParams camera;
@@ -45,6 +53,7 @@ struct SimRobotParams {
   std::uint64_t seed = 1;
   bool realtime = false;
   std::vector<FaultSpec> faults;  // in addition to the world file's
+  WireParams wire;
 };
 
 // What really happened, for reports.
@@ -92,6 +101,12 @@ class SimRobot {
   // (lockstep only: in real time the firmware runs its own threads). This is how the
   // firmware's supervisor watches a loop that is stuck in a long computation in lockstep.
   virtual void add_periodic(std::int64_t period_ns, std::function<void(std::int64_t)> task) = 0;
+  // With wire.laser: the serial device the laser emulator serves (a stable link to its pty);
+  // "" otherwise. laser() then still reads the model directly (for comparisons).
+  virtual std::string laser_device() const = 0;
+  // With wire.drive: the CAN bus the drive emulators are on (attach the master to it); null
+  // otherwise. drive() then still drives the model directly.
+  virtual drivers::can::InprocBus* can_bus() = 0;
 };
 
 }  // namespace nearfar::sim

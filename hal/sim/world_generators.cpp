@@ -70,6 +70,13 @@ void build_terrain(const yaml::Node& n, World& w) {
   if (!size.is_sequence() || size.size() != 2) size.fail("expected [sx, sy] in metres");
   const double sx = number(size[0], kPositive), sy = number(size[1], kPositive);
   const double res = number(n, "resolution", 0.5, kPositive);
+  // Each side on its own, so that the cell counts below fit an int and the ground map has cells.
+  for (std::size_t i = 0; i < 2; ++i) {
+    const double side = i == 0 ? sx : sy;
+    if (!(side >= 1.0 && side <= 10000.0))
+      size[i].fail("each side must be in [1, 10000] m, got " + size[i].scalar());
+  }
+  if (res > std::min(sx, sy)) n.at("resolution").fail("must not exceed the terrain's shorter side");
   // Bounds that keep a typo ("size: [10000, 10000]") from exhausting memory.
   if ((sx / kGroundResolution) * (sy / kGroundResolution) > 1e8) {
     size.fail("terrain too large: at most 1e8 ground cells of 0.1 m (e.g. 1000 x 1000 m)");

@@ -328,4 +328,11 @@ StereoRig read_rectified_calibration(const std::string& path) {
   return rig;
 }
 
+StereoRig read_stereo_calibration(const std::string& path, const std::string& right_path) {
+  if (!right_path.empty()) return read_ros_camera_info(path, right_path);
+  cv::FileStorage fs(path, cv::FileStorage::READ);
+  if (fs.isOpened() && !fs["baseline_m"].empty()) return read_rectified_calibration(path);
+  return read_opencv_stereo(path);
+}
+
 }  // namespace nearfar

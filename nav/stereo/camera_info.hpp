@@ -51,4 +51,8 @@ StereoRig read_opencv_stereo(const std::string& path, const std::string& extrins
 StereoRig read_rectified_calibration(const std::string& path);
 StereoRig rig_from_rectified(const StereoCalibration& calib);
 
+// Whichever of the above `path` holds: with `right_path`, a ROS camera_info pair; otherwise
+// nearfar's calib.yaml (it has baseline_m) or an OpenCV stereoCalibrate file (M1 ... T).
+StereoRig read_stereo_calibration(const std::string& path, const std::string& right_path = {});
+
 }  // namespace nearfar

@@ -231,8 +231,9 @@ TEST(UrgEmulator, MdStreamsTheSourcesRangesEvery100ms) {
   EXPECT_TRUE(rig.emu.laser_on());
 
   auto scan = std::make_unique<Scan>();
+  // Revolution k starts at k * 100 ms and goes out when it is complete, 100 ms later.
   for (int k = 1; k <= 5; ++k) {
-    rig.now = k * 100 * kMs + 3 * kMs;
+    rig.now = (k + 1) * 100 * kMs + 3 * kMs;
     const std::int64_t t = k * 100 * kMs;
     Error e = Error::kCount;
     std::string tag;
@@ -276,9 +277,10 @@ TEST(UrgEmulator, MsHonoursStartEndClusterAndInterval) {
           ASSERT_EQ(decode_scan(r, *scan), Error::kNone);
           remaining.push_back(scan->remaining_scans * 10 + k);
         },
-        k % 2 ? 40 : 5);
+        k % 2 ? 5 : 40);
   }
-  EXPECT_EQ(remaining, (std::vector<int>{11, 3})) << "scans at revolutions 1 and 3";
+  EXPECT_EQ(remaining, (std::vector<int>{12, 4}))
+      << "revolutions 1 and 3, each sent when complete (at 200 and 400 ms)";
   ASSERT_EQ(scan->count, 34);  // ceil(101 / 3): the partial last cluster is sent
   for (int j = 0; j < 34; ++j) {
     std::uint32_t m = 0xFFFF;
@@ -324,19 +326,20 @@ TEST(UrgEmulator, ABadBlockSumAndGarbageCostOneScanEach) {
   auto scan = std::make_unique<Scan>();
   int good = 0;
   const OnReply decode = [&](const Reply& r) { good += decode_scan(r, *scan) == Error::kNone; };
-  rig.now = 100 * kMs;
+  // The first revolution (100..200 ms) goes out at 200 ms.
+  rig.now = 200 * kMs;
   rig.pump(1, decode);
   EXPECT_EQ(scan->remaining_scans, 0) << "count 00: forever";
   rig.emu.corrupt_next_scan_block();
-  rig.now = 200 * kMs;
+  rig.now = 300 * kMs;
   EXPECT_EQ(rig.pump(1, decode, 5), 0);
   EXPECT_EQ(rig.errors, std::vector<Error>{Error::kBadLineChecksum});
-  rig.now = 300 * kMs;
+  rig.now = 400 * kMs;
   EXPECT_EQ(rig.pump(1, decode), 1);
-  EXPECT_EQ(scan->range_mm[100], ramp(300 * kMs, 100));
+  EXPECT_EQ(scan->range_mm[100], ramp(300 * kMs, 100)) << "measured at its revolution's start";
 
   rig.emu.inject_garbage("\x01\x7fjunk\n\n");
-  rig.now = 400 * kMs;
+  rig.now = 500 * kMs;
   EXPECT_EQ(rig.pump(1, decode), 1);
   ASSERT_EQ(rig.errors.size(), 2u);
   EXPECT_EQ(rig.errors[1], Error::kBadEcho);
@@ -387,7 +390,7 @@ TEST(UrgEmulator, UnplugIsSeenAndReplugOnTheLinkScansAgain) {
     rig.parser.reset();
     rig.ask(encode_md(44, 725, 0, 0, 2), [](const Reply&) {});
     auto scan = std::make_unique<Scan>();
-    rig.now = 1100 * kMs;
+    rig.now = 1200 * kMs;  // the revolution from 1100 ms is complete
     ASSERT_EQ(rig.pump(1, [&](const Reply& r) { EXPECT_EQ(decode_scan(r, *scan), Error::kNone); }),
               1);
     EXPECT_EQ(scan->remaining_scans, 1);
@@ -414,7 +417,7 @@ TEST(UrgEmulator, PollDoesNotAllocate) {
   usleep(50'000);  // the pty hands the requests over asynchronously; not a timing assertion
   rig.emu.corrupt_next_scan_block();
   const Allocations a = count_allocations([&] {
-    for (int k = 0; k < 5; ++k) rig.emu.poll(k * 100 * kMs);
+    for (int k = 0; k < 6; ++k) rig.emu.poll(k * 100 * kMs);
   });
   EXPECT_EQ(a.news, 0);
   EXPECT_LE(a.mallocs, 0);
@@ -422,6 +425,7 @@ TEST(UrgEmulator, PollDoesNotAllocate) {
   EXPECT_EQ(rig.emu.stats().scans, 1u + 4u);
   EXPECT_EQ(rig.emu.stats().bytes_dropped, 0u);
   const int replies = rig.pump(12, [](const Reply&) {});
-  EXPECT_EQ(replies, 7 + 4) << "7 answers (the corrupted GD is dropped by the parser) + 4 MD scans";
+  EXPECT_EQ(replies, 7 + 4) << "7 answers (the corrupted GD is dropped by the parser) + 4 MD scans"
+                               " (revolutions 1..4, complete at 2..5)";
   EXPECT_EQ(rig.errors, std::vector<Error>{Error::kBadLineChecksum});
 }

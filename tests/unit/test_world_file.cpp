@@ -580,5 +580,18 @@ TEST(LoadWorld, MissingFileNamesIt) {
   }
 }
 
+// Found by fuzz_world: one huge side passed the area bound and overflowed the cell count; a
+// tiny terrain made a ground map with no cells that surfaces were then painted into.
+TEST(WorldFileErrors, TerrainSidesAreBoundedOneByOne) {
+  const std::string tail = "regions:\n  start: {pose: [0, 0, 0]}\n  goal: {at: [0, 0]}\n";
+  expect_error(
+      "name: long\nterrain: {origin: [0, 0], size: [1e12, 1e-12], resolution: 1e6}\n" + tail, 2,
+      "terrain.size[0]", "each side must be in [1, 10000] m");
+  expect_error("name: tiny\nterrain: {origin: [0, 0], size: [20, 1e-12], resolution: 0.5}\n" + tail,
+               2, "terrain.size[1]", "each side must be in [1, 10000] m");
+  expect_error("name: coarse\nterrain: {origin: [0, 0], size: [20, 10], resolution: 15}\n" + tail,
+               2, "terrain.resolution", "must not exceed the terrain's shorter side");
+}
+
 }  // namespace
 }  // namespace nearfar::sim

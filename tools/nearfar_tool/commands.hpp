@@ -18,5 +18,7 @@ class Args {
 };
 
 int stereo_command(const Args& args);
+// scip-decode FILE: a raw capture of URG-to-host bytes as JSON lines; 2 on malformed input.
+int scip_decode_command(const std::string& path);
 
 }  // namespace nearfar::tool

@@ -46,13 +46,19 @@ int main(int argc, char** argv) {
       "                           --out DIR [--algorithm rt_bm|bm|sgbm] [--width W]\n"
       "                           [--camera-height M] [--camera-pitch DEG] [--num-disparities N]\n"
       "  C.yaml: nearfar calib.yaml, an OpenCV stereoCalibrate file (M1 D1 M2 D2 R T), or with\n"
-      "  --calib-right, a pair of ROS camera_info files.\n";
+      "  --calib-right, a pair of ROS camera_info files.\n"
+      "       nearfar-tool scip-decode FILE\n"
+      "  FILE: raw bytes a Hokuyo URG sent to the host; prints one JSON line per SCIP 2.0 reply.\n";
   if (argc < 2 || std::string(argv[1]) == "--help") {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
   }
   try {
     const std::string cmd = argv[1];
+    if (cmd == "scip-decode") {  // a positional FILE, which Args does not take
+      if (argc != 3) throw std::invalid_argument("scip-decode takes exactly one FILE");
+      return nearfar::tool::scip_decode_command(argv[2]);
+    }
     const nearfar::tool::Args args(argc, argv, 2);
     if (cmd == "stereo") return nearfar::tool::stereo_command(args);
     throw std::invalid_argument("unknown command '" + cmd + "'");

@@ -21,14 +21,6 @@
 namespace nearfar::tool {
 namespace {
 
-StereoRig load_rig(const std::string& calib, const std::string& calib_right) {
-  if (!calib_right.empty()) return read_ros_camera_info(calib, calib_right);
-  // nearfar's own calib.yaml (rectified) has baseline_m; a stereoCalibrate file has M1/T.
-  cv::FileStorage fs(calib, cv::FileStorage::READ);
-  if (fs.isOpened() && !fs["baseline_m"].empty()) return read_rectified_calibration(calib);
-  return read_opencv_stereo(calib);
-}
-
 cv::Mat read_image(const std::string& path) {
   cv::Mat m = cv::imread(path, cv::IMREAD_COLOR);
   if (m.empty()) throw std::runtime_error(path + ": cannot read image");
@@ -61,7 +53,7 @@ int stereo_command(const Args& args) {
   const std::string left = args.get("--left"), right = args.get("--right");
   const std::string calib = args.get("--calib"), out = args.get("--out");
   const std::string calib_right = args.get_or("--calib-right", "");
-  StereoRig rig = load_rig(calib, calib_right);
+  StereoRig rig = read_stereo_calibration(calib, calib_right);
   // Mounting on the robot (the stereo files know only the cameras).
   rig.mount.camera_height_m = args.number_or("--camera-height", rig.mount.camera_height_m);
   rig.mount.camera_pitch_deg = args.number_or("--camera-pitch", rig.mount.camera_pitch_deg);
