@@ -25,7 +25,8 @@ void parse_device_config(const yaml::Node& devices, DeviceConfig& out) {
   if (const yaml::Node* n = devices.find("drive")) {
     DriveDeviceConfig& c = out.drive;
     n->expect_keys({"interface", "master_node_id", "left_node_id", "right_node_id",
-                    "right_inverted", "counts_per_m", "cycle_ms", "bitrate", "restart_ms", "log"});
+                    "right_inverted", "counts_per_m", "cycle_ms", "bitrate", "restart_ms",
+                    "heartbeat_ms", "heartbeat_timeout_ms", "sdo_timeout_ms"});
     text(*n, "interface", c.interface);
     integer(*n, "master_node_id", c.master_node_id, 1, 127);
     integer(*n, "left_node_id", c.left_node_id, 1, 127);
@@ -37,7 +38,11 @@ void parse_device_config(const yaml::Node& devices, DeviceConfig& out) {
     num(*n, "bitrate", bitrate, 10'000, 1'000'000);
     c.bitrate = static_cast<std::int64_t>(bitrate);
     milliseconds(*n, "restart_ms", c.restart_ns, 0, 10'000);
-    if (const yaml::Node* l = n->find("log"); l && !l->is_null()) c.log = l->as_string();
+    milliseconds(*n, "heartbeat_ms", c.heartbeat_ns, 1, 1000);
+    milliseconds(*n, "heartbeat_timeout_ms", c.heartbeat_timeout_ns, 2, 10'000);
+    milliseconds(*n, "sdo_timeout_ms", c.sdo_timeout_ns, 1, 10'000);
+    if (c.heartbeat_timeout_ns < 2 * c.heartbeat_ns)
+      n->fail("heartbeat_timeout_ms must be at least twice heartbeat_ms");
     if (c.left_node_id == c.right_node_id || c.left_node_id == c.master_node_id ||
         c.right_node_id == c.master_node_id)
       n->fail("master_node_id, left_node_id and right_node_id must differ");
@@ -51,7 +56,8 @@ void parse_device_config(const yaml::Node& devices, DeviceConfig& out) {
     integer(*n, "height", c.height, 48, 4096);
     integer(*n, "fps", c.fps, 1, 120);
     milliseconds(*n, "max_skew_ms", c.max_skew_ns, 0, 1000);
-    text(*n, "calibration", c.calibration);
+    if (const yaml::Node* k = n->find("calibration"); k && !k->is_null())
+      c.calibration = k->as_string();  // "" is allowed here; --hal linux requires it
   }
 }
 

@@ -29,7 +29,11 @@ struct DriveDeviceConfig {
   std::int64_t cycle_ns = 10'000'000;     // RPDOs + SYNC: a 100 Hz velocity loop
   std::int64_t bitrate = 500'000;         // set through libsocketcan on a real controller
   std::int64_t restart_ns = 100'000'000;  // bus-off auto restart (can restart-ms)
-  std::string log;                        // candump -L traffic log ("" = none)
+  // Supervision (cia402_master.hpp): every node beats this often; a drive silent for the
+  // timeout faults and stops the other, and the drives stop themselves when the master is.
+  std::int64_t heartbeat_ns = 20'000'000;
+  std::int64_t heartbeat_timeout_ns = 60'000'000;
+  std::int64_t sdo_timeout_ns = 50'000'000;
 };
 
 struct CameraDeviceConfig {

@@ -88,15 +88,7 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
   if (clock.lockstep()) {
     robot.add_periodic(5 * kMs, [&sup](std::int64_t now) { sup.check(now); });
   } else {
-    supervisor_thread = std::thread([&] {
-      rt::apply_thread_spec("supervisor");
-      std::int64_t next = clock.now_ns();
-      while (!done.load()) {
-        next += 5 * kMs;
-        clock.sleep_until(next);
-        sup.check(clock.now_ns());
-      }
-    });
+    supervisor_thread = start_supervisor_thread(sup, clock, done);
   }
   ControlLoop loop(config.loop,
                    {robot.camera(), drive, robot.pose(), robot.bumper(),

@@ -151,15 +151,7 @@ int linux_main(const Options& opt, const RobotConfig& config) {
       }
     }
   });
-  std::thread supervisor([&] {
-    rt::apply_thread_spec("supervisor");
-    std::int64_t next = clock.now_ns();
-    while (!done.load()) {
-      next += 5 * kMs;
-      clock.sleep_until(next);
-      sup.check(clock.now_ns());
-    }
-  });
+  std::thread supervisor = start_supervisor_thread(sup, clock, done);
   ControlLoop loop(
       config.loop,
       {*camera, *drive, pose, bumper, mode == NearMode::vision ? nullptr : laser.get()}, clock,

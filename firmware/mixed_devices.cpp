@@ -58,6 +58,11 @@ linux_hal::CanDriveParams can_drive_params(const RobotConfig& config) {
   m.deceleration_mps2 = g.max_accel_mps2;
   m.quick_stop_deceleration_mps2 = g.quick_stop_decel_mps2;
   m.cycle_period_ns = d.cycle_ns;
+  m.master_heartbeat_period_ns = d.heartbeat_ns;
+  m.drive_heartbeat_period_ns = d.heartbeat_ns;
+  m.drive_heartbeat_timeout_ns = d.heartbeat_timeout_ns;
+  m.drive_consumer_time_ns = d.heartbeat_timeout_ns;
+  m.sdo_timeout_ns = d.sdo_timeout_ns;
   p.limits = {g.track_m, g.max_speed_mps, g.max_accel_mps2};
   return p;
 }

@@ -14,6 +14,11 @@ void near_section(const yaml::Node& n, NearParams& p) {
   integer(n, "picture_every", p.picture_every, 0, 100000);
   milliseconds(n, "laser_max_age_ms", p.laser_max_age_ns, 50, 5000);
   num(n, "laser_range_m", p.laser.max_range_m, 0.1, 60);
+  try {
+    validate(p.laser);
+  } catch (const std::exception& e) {
+    n.fail(e.what());
+  }
   if (const yaml::Node* f = n.find("fusion")) {
     f->expect_keys({"range_tolerance_m", "range_m", "beta_min_per_m3", "beta_max_per_m3", "ground",
                     "ground_band_m", "min_obstacle_height_m"});
@@ -180,12 +185,24 @@ RobotConfig from_root(const yaml::Node& root) {
           m->fail("must be hough or ransac, got '" + v + "'");
       }
       num(*g, "inlier_threshold_m", c.nav.ground.inlier_threshold_m, 0.005, 1.0);
+      // The stage's own rules (found by fuzz_config: values the reader took, the stage refused
+      // at start-up without a line number).
+      try {
+        validate(c.nav.ground);
+      } catch (const std::exception& e) {
+        g->fail(e.what());
+      }
     }
     if (const yaml::Node* f = n->find("fastod")) {
       f->expect_keys({"range_m", "obstacle_min_height_m", "robot_height_m"});
       num(*f, "range_m", c.nav.fastod.range_m, 1, 20);
       num(*f, "obstacle_min_height_m", c.nav.fastod.obstacle_min_height_m, 0.02, 2);
       num(*f, "robot_height_m", c.nav.fastod.robot_height_m, 0.1, 5);
+      try {
+        validate(c.nav.fastod);
+      } catch (const std::exception& e) {
+        f->fail(e.what());
+      }
     }
     if (const yaml::Node* pl = n->find("plan")) {
       pl->expect_keys({"max_speed_mps", "max_nodes", "heuristic_weight", "unknown_cost"});

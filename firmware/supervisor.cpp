@@ -1,5 +1,7 @@
 #include "firmware/supervisor.hpp"
 
+#include "firmware/rt/threads.hpp"
+
 namespace nearfar::firmware {
 
 Supervisor::Supervisor(hal::DriveBase& drive, std::int64_t timeout_ns, std::int64_t clear_after_ns)
@@ -22,6 +24,19 @@ bool Supervisor::check(std::int64_t now_ns) {
     if (now_ns - since >= clear_after_ns_) tripped_.store(false, std::memory_order_release);
   }
   return false;
+}
+
+std::thread start_supervisor_thread(Supervisor& sup, hal::Clock& clock,
+                                    const std::atomic<bool>& done) {
+  return std::thread([&sup, &clock, &done] {
+    rt::apply_thread_spec("supervisor");
+    std::int64_t next = clock.now_ns();
+    while (!done.load()) {
+      next += 5'000'000;
+      clock.sleep_until(next);
+      sup.check(clock.now_ns());
+    }
+  });
 }
 
 }  // namespace nearfar::firmware

@@ -6,7 +6,9 @@
 // time, so a loop that "computes" for too long is caught exactly as in real time.
 #include <atomic>
 #include <cstdint>
+#include <thread>
 
+#include "hal/clock.hpp"
 #include "hal/drive_base.hpp"
 
 namespace nearfar::firmware {
@@ -35,5 +37,10 @@ class Supervisor {
   std::atomic<bool> tripped_{false};
   std::atomic<std::uint64_t> trips_{0};
 };
+
+// The supervisor's own thread for a real-time clock (its row of the thread table): checks every
+// 5 ms until `done`.
+std::thread start_supervisor_thread(Supervisor& sup, hal::Clock& clock,
+                                    const std::atomic<bool>& done);
 
 }  // namespace nearfar::firmware

@@ -86,3 +86,36 @@ nav:
     # course 1's bumpy track closed the way ahead and the robot dithered at the start.
     vfh: {window_radius_m: 3.0, robot_radius_m: 0.35, safety_m: 0.1, tau_low: 0.6, tau_high: 1.0,
           wide_valley_sectors: 16, mu_target: 5, mu_current: 2, mu_previous: 2, max_speed_mps: 1.0}
+# The real robot's devices (--hal linux; --hal mixed uses the ids and units with emulated
+# devices). Mounts and limits come from the camera/laser/drive sections above.
+devices:
+  camera:
+    left: /dev/video0     # two cameras paired by timestamp ...
+    right: /dev/video2    # ... or "" for one side-by-side device (both eyes in one frame)
+    width: 640            # of one eye; the calibration must be for this size
+    height: 480
+    fps: 15
+    max_skew_ms: 0        # left/right pairing bound; 0 = half a frame period
+    calibration: ""       # required on the robot: OpenCV stereoCalibrate YAML or calib.yaml
+  laser:
+    path: /dev/ttyACM0    # better /dev/serial/by-id/usb-Hokuyo_...: stable across replugs
+    baud: 115200          # RS-232 only; USB CDC-ACM ignores it
+    first_step: 44        # URG-04LX: 44..725 = 240 degrees
+    last_step: 725
+    cluster: 1
+    range_max_m: 4.0      # what the map trusts (specified accuracy; the unit reads to 5.6 m)
+    reply_timeout_ms: 1000
+    scan_timeout_ms: 500  # no scan this long while streaming -> reconnect
+  drive:
+    interface: can0
+    master_node_id: 1
+    left_node_id: 2
+    right_node_id: 3
+    right_inverted: true  # the right motor is mounted mirrored
+    counts_per_m: 20000   # drive velocity units per metre of wheel surface
+    cycle_ms: 10          # RPDOs + SYNC
+    bitrate: 500000       # set with the link down (ip link / libsocketcan); not by nearfard
+    restart_ms: 100       # bus-off automatic restart, set through libsocketcan when possible
+    heartbeat_ms: 20      # every node's heartbeat period
+    heartbeat_timeout_ms: 60   # a silent drive faults and stops the other (and vice versa)
+    sdo_timeout_ms: 50

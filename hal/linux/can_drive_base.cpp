@@ -56,15 +56,21 @@ void CanDriveBase::pump(std::int64_t now_ns) {
   seen_enable_ = en;
 
   hal::WheelCommand cmd;
-  if (master_.state() == MasterState::operational && command_.try_load(cmd)) {
-    if (cmd.stamp_ns >= 0 && now_ns - cmd.stamp_ns > params_.command_timeout_ns) {
-      if (!zeroed_) ++timeouts_;
-      zeroed_ = true;
-      master_.command(0.0, 0.0);
+  if (command_.try_load(cmd)) {
+    if (master_.state() != MasterState::operational) {
+      // A command that came while the drives were not enabled was ignored; it must not act
+      // when they are enabled again (found by test_can_drive_base).
+      applied_stamp_ = cmd.stamp_ns;
+      live_ = false;
     } else if (cmd.stamp_ns != applied_stamp_) {
       applied_stamp_ = cmd.stamp_ns;
-      zeroed_ = false;
+      live_ = true;
       master_.command(cmd.left_mps, cmd.right_mps);
+    } else if (live_ && now_ns - cmd.stamp_ns > params_.command_timeout_ns) {
+      // The watchdog: the set-point in force is older than the timeout.
+      ++timeouts_;
+      live_ = false;
+      master_.command(0.0, 0.0);
     }
   }
   master_.step(now_ns);

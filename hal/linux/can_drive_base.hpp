@@ -73,7 +73,7 @@ class CanDriveBase final : public hal::DriveBase {
   std::uint32_t seen_enable_ = 0, seen_disable_ = 0, seen_quick_ = 0, seen_reset_ = 0;
   hal::Seqlock<hal::WheelCommand> command_;
   std::int64_t applied_stamp_ = -1;
-  bool zeroed_ = false;
+  bool live_ = false;  // applied_stamp_'s command is the set-point in force
   std::uint64_t timeouts_ = 0;
   std::atomic<std::uint64_t> ignored_{0};
   std::atomic<hal::DriveState> state_{hal::DriveState::disabled};

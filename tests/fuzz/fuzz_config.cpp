@@ -29,10 +29,9 @@ using nearfar::firmware::RobotConfig;
 const std::string kFile = "fuzz_robot.yaml";
 
 // Also require what the stages themselves refuse at start-up (ground, FAST-OD, laser map): a
-// config that loads but whose navigator then throws std::invalid_argument gives an error without
-// FILE:LINE. Off: robot_config.cpp does not check these yet (see the fuzzing report); turn on
-// once it does.
-constexpr bool kRequireRunnable = false;
+// config that loads but whose navigator then throws std::invalid_argument would give an error
+// without FILE:LINE. robot_config.cpp runs the stages' validate() on their sections.
+constexpr bool kRequireRunnable = true;
 
 template <typename F>
 bool passes(const F& validate) {

@@ -46,6 +46,16 @@ inline fs::path temp_dir(const std::string& name) {
   return d;
 }
 
+// The shipped configuration with the supervisor's timeout raised: the sanitised build computes
+// several times slower than release, and the tests judge stalls, not the sanitiser.
+inline fs::path sanitiser_config(const fs::path& dir) {
+  std::string cfg = slurp(fs::path(NEARFAR_SOURCE_DIR) / "firmware/config/nearfar.yaml");
+  cfg.replace(cfg.find("supervisor_timeout_ms: 100"), 26, "supervisor_timeout_ms: 900");
+  const fs::path p = dir / "robot.yaml";
+  std::ofstream(p) << cfg;
+  return p;
+}
+
 inline double json_number(const std::string& js, const std::string& key) {
   const auto pos = js.find("\"" + key + "\": ");
   if (pos == std::string::npos) return NAN;

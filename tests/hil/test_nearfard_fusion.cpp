@@ -13,24 +13,10 @@
 namespace fs = std::filesystem;
 using namespace nearfar_hil;
 
-namespace {
-
-// The shipped configuration; the sanitised build computes several times slower than release,
-// so the supervisor's timeout is raised to judge stalls, not the sanitiser.
-fs::path lab_config(const fs::path& dir) {
-  std::string cfg = slurp(fs::path(NEARFAR_SOURCE_DIR) / "firmware/config/nearfar.yaml");
-  cfg.replace(cfg.find("supervisor_timeout_ms: 100"), 26, "supervisor_timeout_ms: 900");
-  const fs::path p = dir / "robot.yaml";
-  std::ofstream(p) << cfg;
-  return p;
-}
-
-}  // namespace
-
 TEST(NearfardFusion, TheLaserAloneHitsTheTable) {
   const fs::path d = temp_dir("laser");
-  const Result r = run("--world lab --mode laser --max-time 60 --config " + lab_config(d).string() +
-                       " --out " + d.string());
+  const Result r = run("--world lab --mode laser --max-time 60 --config " +
+                       sanitiser_config(d).string() + " --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string js = slurp(d / "summary.json");
   EXPECT_NE(js.find("\"mode\": \"laser\""), std::string::npos) << js;
@@ -40,8 +26,8 @@ TEST(NearfardFusion, TheLaserAloneHitsTheTable) {
 
 TEST(NearfardFusion, TheFusedGridGoesRoundTheTableToTheGoalAndDrawsThePanels) {
   const fs::path d = temp_dir("fused");
-  const Result r = run("--world lab --mode fused --max-time 90 --config " + lab_config(d).string() +
-                       " --out " + d.string());
+  const Result r = run("--world lab --mode fused --max-time 90 --config " +
+                       sanitiser_config(d).string() + " --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string js = slurp(d / "summary.json");
   EXPECT_NE(js.find("\"mode\": \"fused\""), std::string::npos) << js;
@@ -60,7 +46,7 @@ TEST(NearfardFusion, ALostLaserStopsTheRobot) {
   const fs::path d = temp_dir("laser_lost");
   const Result r =
       run("--world lab --mode fused --max-time 20 --fault laser:disconnect@5 --config " +
-          lab_config(d).string() + " --out " + d.string());
+          sanitiser_config(d).string() + " --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string js = slurp(d / "summary.json");
   EXPECT_GE(json_number(js, "stale_laser_stops"), 1) << js;

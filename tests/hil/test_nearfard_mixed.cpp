@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
 
 #include "nearfard_runner.hpp"
 
@@ -16,16 +17,6 @@ namespace fs = std::filesystem;
 using namespace nearfar_hil;
 
 namespace {
-
-// The shipped configuration; the sanitised build computes several times slower than release,
-// so the supervisor's timeout is raised to judge stalls, not the sanitiser.
-fs::path config(const fs::path& dir) {
-  std::string cfg = slurp(fs::path(NEARFAR_SOURCE_DIR) / "firmware/config/nearfar.yaml");
-  cfg.replace(cfg.find("supervisor_timeout_ms: 100"), 26, "supervisor_timeout_ms: 900");
-  const fs::path p = dir / "robot.yaml";
-  std::ofstream(p) << cfg;
-  return p;
-}
 
 // The simulated time of the first event line "seed S: T s DEVICE: HEALTH..." at or after
 // `after_s`, or -1.
@@ -47,11 +38,14 @@ double event_time(const std::string& out, const std::string& device, const std::
 
 TEST(NearfardMixed, DrivesCourse1ThroughTheRealDriversAsWellAsThePureSimulator) {
   const fs::path d = temp_dir("mixed_course1");
-  const std::string common =
-      "--world course1 --mode fused --max-time 250 --config " + config(d).string() + " --out ";
-  const Result sim = run(common + (d / "sim").string());
+  const std::string common = "--world course1 --mode fused --max-time 250 --config " +
+                             sanitiser_config(d).string() + " --out ";
+  // The two runs at once: each is single-threaded enough for one core.
+  Result sim, mixed;
+  std::thread sim_run([&] { sim = run(common + (d / "sim").string()); });
+  mixed = run("--hal mixed " + common + (d / "mixed").string());
+  sim_run.join();
   ASSERT_EQ(sim.exit_code, 0) << sim.output;
-  const Result mixed = run("--hal mixed " + common + (d / "mixed").string());
   ASSERT_EQ(mixed.exit_code, 0) << mixed.output;
   const std::string js_sim = slurp(d / "sim" / "summary.json");
   const std::string js = slurp(d / "mixed" / "summary.json");
@@ -93,7 +87,7 @@ TEST(NearfardMixed, AnUnpluggedLaserStopsTheRobotAndIsBackWithin2sOfItsReturn) {
   const Result r =
       run("--hal mixed --world lab --mode fused --max-time 16 --fault "
           "laser:disconnect@5+3 --config " +
-          config(d).string() + " --out " + d.string());
+          sanitiser_config(d).string() + " --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const double lost = event_time(r.output, "laser", "fault", 4.9);
   const double back = event_time(r.output, "laser", "active", 5.0);
@@ -111,7 +105,7 @@ TEST(NearfardMixed, ADriveFaultQuickStopsBothDrivesAndIsReportedWithItsCode) {
   const Result r =
       run("--hal mixed --world lab --mode fused --max-time 10 --fault "
           "drive:fault@5+1 --config " +
-          config(d).string() + " --out " + d.string());
+          sanitiser_config(d).string() + " --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const double t = event_time(r.output, "drive", "fault", 4.9);
   ASSERT_GE(t, 5.0) << r.output;
@@ -125,7 +119,7 @@ TEST(NearfardMixed, ASilentDriveIsCaughtByItsHeartbeatWithin100ms) {
   const Result r =
       run("--hal mixed --world lab --mode fused --max-time 10 --fault "
           "drive:disconnect@5+1 --config " +
-          config(d).string() + " --out " + d.string());
+          sanitiser_config(d).string() + " --out " + d.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const double t = event_time(r.output, "drive", "fault", 4.9);
   ASSERT_GE(t, 5.0) << r.output;

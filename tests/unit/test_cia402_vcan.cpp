@@ -23,24 +23,13 @@
 #include "drivers/can/cia402_drive_emulator.hpp"
 #include "drivers/can/cia402_master.hpp"
 #include "drivers/can/socketcan.hpp"
+#include "vcan_env.hpp"
 
 namespace {
 
 using namespace nearfar::drivers::can;
 
-std::string vcan_name() {
-  const char* env = std::getenv("NEARFAR_VCAN");
-  return env && *env ? env : "vcan0";
-}
-
-std::string no_vcan_reason() {
-  const int s = ::socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  if (s < 0) return "no AF_CAN in this kernel (runs in tests/kernel QEMU guest)";
-  ::close(s);
-  if (::if_nametoindex(vcan_name().c_str()) == 0)
-    return "interface " + vcan_name() + " does not exist; set NEARFAR_VCAN";
-  return {};
-}
+using nearfar_test::vcan_name;
 
 std::int64_t mono_ns() {
   timespec ts{};
@@ -101,11 +90,6 @@ struct VcanRig {
     return false;
   }
 };
-
-#define REQUIRE_VCAN()                                                               \
-  do {                                                                               \
-    if (const std::string why = no_vcan_reason(); !why.empty()) GTEST_SKIP() << why; \
-  } while (0)
 
 TEST(Cia402OverVcan, BringsUpDrivesAndTurnsTheWheelsThroughTheKernel) {
   REQUIRE_VCAN();

@@ -83,8 +83,10 @@ TEST(SimRobot, ACommandTakesEffectOnlyAfterItsComputeTime) {
   const double x0 = r->truth().pose.x;
   {
     hal::ComputeScope scope(r->clock());
-    const std::int64_t until = hal::wall_ns() + 30 * kMs;  // 30 ms of "planning"
-    while (hal::wall_ns() < until) {
+    // 30 ms of "planning", in this thread's CPU time (what lockstep charges), so that a busy
+    // host that preempts the test does not make it fail.
+    const std::int64_t until = hal::thread_cpu_ns() + 30 * kMs;
+    while (hal::thread_cpu_ns() < until) {
     }
   }
   // The world moved on by at least the compute time while the old (zero) command held.

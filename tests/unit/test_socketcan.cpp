@@ -20,32 +20,14 @@
 #include "drivers/can/can_link.hpp"
 
 #include "alloc_probe.hpp"
+#include "vcan_env.hpp"
 
 namespace {
 
 using namespace nearfar::drivers::can;
 
-std::string vcan_name() {
-  const char* env = std::getenv("NEARFAR_VCAN");
-  return env && *env ? env : "vcan0";
-}
-
-// Empty when the socket tests can run, else why not.
-std::string no_vcan_reason() {
-  const int s = ::socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  if (s < 0) return "no AF_CAN in this kernel (runs in tests/kernel QEMU guest)";
-  ::close(s);
-  const std::string name = vcan_name();
-  if (::if_nametoindex(name.c_str()) == 0)
-    return "interface " + name + " does not exist (ip link add " + name +
-           " type vcan; ip link set " + name + " up), set NEARFAR_VCAN to use another";
-  return {};
-}
-
-#define REQUIRE_VCAN()                                                               \
-  do {                                                                               \
-    if (const std::string why = no_vcan_reason(); !why.empty()) GTEST_SKIP() << why; \
-  } while (0)
+using nearfar_test::no_vcan_reason;
+using nearfar_test::vcan_name;
 
 Frame make(std::uint32_t id, bool extended, std::initializer_list<std::uint8_t> bytes) {
   Frame f;

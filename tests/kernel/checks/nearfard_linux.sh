@@ -33,7 +33,8 @@ loop: {supervisor_timeout_ms: 2000, budget_ms: 3000, camera_max_age_ms: 3000}
 devices:
   camera: {left: $video, right: "", width: 320, height: 360, fps: 15, calibration: $dir/calib.yaml}
   laser: {path: $dir/ttyACM-urg}
-  drive: {interface: $can}
+  # An ASan build on an emulated CPU (TCG) schedules in tens of ms: supervise accordingly.
+  drive: {interface: $can, heartbeat_ms: 100, heartbeat_timeout_ms: 1000, sdo_timeout_ms: 500}
 YAML
 tools/nearfar-urg-emulator --link "$dir/ttyACM-urg" --scip11 --vv-quirk >"$dir/urg.log" 2>&1 &
 pids+=($!)
