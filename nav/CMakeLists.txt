@@ -7,7 +7,7 @@ target_link_libraries(nearfar_core PUBLIC opencv::core Eigen3::Eigen PRIVATE nea
 # nearfar_nav: every stage, for the composition root and the tests.
 add_library(nearfar_nav INTERFACE)
 target_link_libraries(nearfar_nav INTERFACE nearfar_core)
-foreach(stage stereo ground fastod map plan fusion vfh)
+foreach(stage stereo ground fastod map plan fusion vfh farod)
   file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp)
   if(_src)
     add_library(nearfar_${stage} ${_src})
@@ -16,8 +16,8 @@ foreach(stage stereo ground fastod map plan fusion vfh)
   endif()
 endforeach()
 # Stages that build on other stages (data flows one way: stereo -> ground -> fastod -> map -> plan;
-# fusion -> vfh).
-foreach(dep "ground:stereo" "fastod:ground" "fastod:map" "plan:map" "vfh:fusion")
+# fusion -> vfh; ground, map -> farod).
+foreach(dep "ground:stereo" "fastod:ground" "fastod:map" "plan:map" "vfh:fusion" "farod:ground" "farod:map")
   string(REPLACE ":" ";" _pair ${dep})
   list(GET _pair 0 _a)
   list(GET _pair 1 _b)
