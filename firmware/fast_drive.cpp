@@ -10,6 +10,7 @@
 
 #include "firmware/control_loop.hpp"
 #include "firmware/navigator.hpp"
+#include "firmware/operator_side.hpp"
 #include "firmware/recorder.hpp"
 #include "firmware/rt/threads.hpp"
 #include "firmware/supervisor.hpp"
@@ -59,17 +60,19 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
                 robot.camera().calibration(), world.goal);
   Supervisor sup(drive, config.supervisor_timeout_ns, config.supervisor_clear_ns);
   std::unique_ptr<Recorder> recorder;
+  RecorderConfig rc;
+  rc.calibration = robot.camera().calibration();
+  rc.scanner_mount = laser.mount();
+  rc.drive_limits = drive.limits();
+  rc.description = "nearfard --mode " + options.mode + ", world " + world.name + ", seed " +
+                   std::to_string(r.seed);
   if (!options.record.empty()) {
-    RecorderConfig rc;
     rc.dir = options.record + "/seed_" + std::to_string(r.seed);
-    rc.calibration = robot.camera().calibration();
-    rc.scanner_mount = laser.mount();
-    rc.drive_limits = drive.limits();
-    rc.description = "nearfard --mode " + options.mode + ", world " + world.name + ", seed " +
-                     std::to_string(r.seed);
     recorder = std::make_unique<Recorder>(rc, clock);
     recorder->start();
   }
+  OperatorSide ops(options, config,
+                   {overrides.drive ? "mixed" : "sim", rc, &clock, overrides.driver_counters});
   for (hal::Device* d : std::initializer_list<hal::Device*>{&robot.camera(), &laser, &drive,
                                                             &robot.pose(), &robot.bumper()})
     if (!d->activate()) r.events.push_back(std::string(d->name()) + ": refused to activate");
@@ -83,6 +86,7 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
     });
   }
+  ops.attach(sup);
   std::atomic<bool> done{false};
   std::thread supervisor_thread;
   if (clock.lockstep()) {
@@ -90,10 +94,11 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
   } else {
     supervisor_thread = start_supervisor_thread(sup, clock, done);
   }
-  ControlLoop loop(config.loop,
-                   {robot.camera(), drive, robot.pose(), robot.bumper(),
-                    mode == NearMode::vision ? nullptr : &laser},
-                   clock, nav, sup, recorder.get());
+  ControlLoop loop(
+      config.loop,
+      {robot.camera(), drive, robot.pose(), robot.bumper(), &laser, mode != NearMode::vision},
+      clock, nav, sup, recorder.get());
+  loop.attach({&ops.link(), &ops.recorder_slot(), Autonomy::autonomous, config.shell.max_jog_ns});
   // The fusion pictures leave the loop through a ring and are drawn and written here, on a
   // SCHED_OTHER thread (a full ring drops a picture, never delays the loop).
   std::thread pictures;
@@ -128,11 +133,25 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
   rt::Policy policy = rt::Policy::other;
   const std::int64_t t0 = clock.now_ns();
   const auto max_ns = static_cast<std::int64_t>(options.max_time_s * 1e9);
+  ops.start();
+  ops.status("driving " + world.name + " (hal " + options.hal + ", mode " + options.mode + ")");
+  bool held = false;
   std::thread control([&] {
     policy = rt::apply_thread_spec("control");
-    loop.run([&] { return robot.finished() || clock.now_ns() - t0 > max_ns; });
+    loop.run([&] {
+      if (ops.should_stop()) return true;
+      if (!options.serve) return robot.finished() || clock.now_ns() - t0 > max_ns;
+      // Serving: the firmware outlives the course; at the finish it holds and serves on.
+      if (robot.finished() && !held) {
+        loop.hold("goal reached");
+        held = true;
+      }
+      return false;
+    });
   });
   control.join();
+  ops.stop();
+  r.reboot_requested = ops.reboot_requested();
   done = true;
   if (supervisor_thread.joinable()) supervisor_thread.join();
   if (pictures.joinable()) pictures.join();
@@ -142,6 +161,8 @@ RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Option
 
   r.truth = robot.truth();
   r.end_reason = r.truth.finished ? "finished" : "time limit";
+  if (!r.truth.finished && stop_signalled()) r.end_reason = "stopped by signal";
+  if (!r.truth.finished && r.reboot_requested) r.end_reason = "reboot requested";
   const LoopStats& s = loop.stats();
   r.frames = s.cycles;
   r.ticks = s.polls;

@@ -4,6 +4,9 @@
 // laser alone). Builds the navigator, the supervisor and the control loop on the simulated
 // robot, runs the loop on its SCHED_FIFO thread until the robot crosses the finish or the time
 // runs out, and reports what happened (and, fused / laser, writes the fusion pictures).
+#include <functional>
+#include <string>
+
 #include "firmware/options.hpp"
 #include "firmware/robot_config.hpp"
 #include "firmware/run_result.hpp"
@@ -25,6 +28,8 @@ NavParams nav_params_for(const RobotConfig& config, const sim::World& world,
 struct DeviceOverrides {
   hal::RangeScanner* laser = nullptr;
   hal::DriveBase* drive = nullptr;
+  // The drivers' counters for the shell's `sensors` (called on the shell's thread).
+  std::function<std::string()> driver_counters;
 };
 
 RunResult run_fast(sim::SimRobot& robot, const RobotConfig& config, const Options& options,

@@ -17,7 +17,9 @@
 #include "firmware/fast_drive.hpp"
 #include "firmware/mixed_devices.hpp"
 #include "firmware/navigator.hpp"
+#include "firmware/operator_side.hpp"
 #include "firmware/rt/threads.hpp"
+#include "firmware/service/log.hpp"
 #include "firmware/supervisor.hpp"
 #include "hal/clock.hpp"
 #include "hal/linux/absent_bumper.hpp"
@@ -31,10 +33,6 @@ namespace nearfar::firmware {
 namespace {
 
 constexpr std::int64_t kMs = 1'000'000;
-std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) {
-  g_stop.store(true);
-}
 
 linux_hal::V4l2CameraParams camera_params(const RobotConfig& config) {
   const CameraDeviceConfig& c = config.devices.camera;
@@ -109,11 +107,27 @@ int linux_main(const Options& opt, const RobotConfig& config) {
   if (const auto r =
           link.set_restart_ms(static_cast<std::uint32_t>(config.devices.drive.restart_ns / kMs));
       !r)
-    std::fprintf(stderr, "nearfard: %s (continuing)\n", r.message.c_str());
+    // Without CAP_NET_ADMIN (the service) this fails, and nearfar-can.service has set it.
+    service::Log::process().write(service::Level::info, "can",
+                                  r.message + " (continuing; nearfar-can.service sets it)");
 
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  DriverCounters counters;
+  RecorderConfig rc;
+  rc.calibration = camera->calibration();
+  rc.scanner_mount = laser->mount();
+  rc.drive_limits = drive->limits();
+  rc.description = "nearfard --hal linux --mode " + opt.mode;
+  std::unique_ptr<OperatorSide> ops;
+  try {
+    ops = std::make_unique<OperatorSide>(
+        opt, config,
+        OperatorSideParams{"linux", rc, &clock, [&counters] { return counters.text(); }});
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "nearfard: %s\n", e.what());
+    return 2;
+  }
   Supervisor sup(*drive, config.supervisor_timeout_ns, config.supervisor_clear_ns);
+  ops->attach(sup);
   for (hal::Device* d :
        std::initializer_list<hal::Device*>{camera.get(), laser.get(), drive.get(), &pose, &bumper})
     d->activate();
@@ -126,7 +140,10 @@ int linux_main(const Options& opt, const RobotConfig& config) {
   });
   io.emplace_back([&] {
     rt::apply_thread_spec("devio");
-    while (!done.load()) laser->pump(10);
+    while (!done.load()) {
+      laser->pump(10);
+      counters.publish(*laser, clock.now_ns());
+    }
   });
   io.emplace_back([&] {
     rt::apply_thread_spec("devio");
@@ -137,7 +154,8 @@ int linux_main(const Options& opt, const RobotConfig& config) {
         std::string why;
         if (!can.open(config.devices.drive.interface, &why)) {
           if (why != said)
-            std::fprintf(stderr, "nearfard: %s (retrying every second)\n", why.c_str());
+            service::Log::process().write(service::Level::error, "can",
+                                          why + " (retrying every second)");
           said = why;
           next_open = clock.now_ns() + 1000 * kMs;
         }
@@ -146,6 +164,7 @@ int linux_main(const Options& opt, const RobotConfig& config) {
       if (can.is_open()) {
         can.wait(2);
         drive->pump(clock.now_ns());
+        counters.publish(*drive, clock.now_ns());
       } else {
         clock.sleep_until(clock.now_ns() + 2 * kMs);
       }
@@ -156,16 +175,31 @@ int linux_main(const Options& opt, const RobotConfig& config) {
       config.loop,
       {*camera, *drive, pose, bumper, mode == NearMode::vision ? nullptr : laser.get()}, clock,
       *nav, sup, nullptr);
+  // Serving without a goal, the robot holds until the operator gives one (`goal X Y`).
+  loop.attach({&ops->link(), &ops->recorder_slot(),
+               opt.has_goal ? Autonomy::autonomous : Autonomy::hold, config.shell.max_jog_ns});
+  ops->start();
+  ops->status(opt.has_goal ? "driving to the goal" : "holding: waiting for a goal");
   bool reached = false;
   std::thread control([&] {
     rt::apply_thread_spec("control");
+    Vec2 held_at{1e300, 1e300};
     loop.run([&] {
+      if (ops->should_stop()) return true;
       const Pose2& p = nav->last_pose();
-      reached = std::hypot(p.x - opt.goal_x, p.y - opt.goal_y) < opt.goal_radius_m;
-      return reached || g_stop.load(std::memory_order_relaxed);
+      const Vec2 g = nav->goal();
+      reached = loop.autonomy() == Autonomy::autonomous &&
+                std::hypot(p.x - g.x, p.y - g.y) < opt.goal_radius_m;
+      if (!opt.serve) return reached;
+      if (reached && (g.x != held_at.x || g.y != held_at.y)) {
+        loop.hold("goal reached");
+        held_at = g;
+      }
+      return false;
     });
   });
   control.join();
+  ops->stop();
   drive->quick_stop();
   for (int i = 0; i < 50; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   drive->deactivate();
@@ -178,8 +212,11 @@ int linux_main(const Options& opt, const RobotConfig& config) {
   std::printf(
       "nearfard --hal linux: %s after %llu cycles; latency p99 %.1f ms, %llu deadline "
       "misses, %llu stale-camera and %llu stale-laser stops, %llu supervisor trips\n",
-      reached ? "goal reached" : "stopped by signal", static_cast<unsigned long long>(s.cycles),
-      s.latency.quantile_ms(0.99), static_cast<unsigned long long>(s.deadline_misses),
+      reached                   ? "goal reached"
+      : ops->reboot_requested() ? "reboot requested"
+                                : "stopped by signal",
+      static_cast<unsigned long long>(s.cycles), s.latency.quantile_ms(0.99),
+      static_cast<unsigned long long>(s.deadline_misses),
       static_cast<unsigned long long>(s.stale_camera),
       static_cast<unsigned long long>(s.stale_laser), static_cast<unsigned long long>(sup.trips()));
   std::printf("  %s\n  %s\n", laser_report(*laser).c_str(), drive_report(*drive).c_str());
@@ -190,7 +227,7 @@ int linux_main(const Options& opt, const RobotConfig& config) {
                 std::string(to_string(st.health)).c_str(), std::string(st.detail_view()).c_str(),
                 static_cast<unsigned long long>(st.errors));
   }
-  return 0;
+  return ops->reboot_requested() ? kRebootExitCode : 0;
 }
 
 }  // namespace nearfar::firmware

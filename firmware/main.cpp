@@ -12,6 +12,7 @@
 #include "firmware/fast_drive.hpp"
 #include "firmware/linux_run.hpp"
 #include "firmware/mixed_devices.hpp"
+#include "firmware/operator_side.hpp"
 #include "firmware/options.hpp"
 #include "firmware/replay_run.hpp"
 #include "firmware/report.hpp"
@@ -57,7 +58,7 @@ int main(int argc, char** argv) {
       std::fputs(firmware::usage().c_str(), stdout);
       return 0;
     }
-    config = firmware::load_robot_config(opt.config);
+    config = firmware::apply_robot_config_file(firmware::load_robot_config(opt.config), opt.params);
     if (opt.hal == "replay") return firmware::replay_main(opt, config);
     if (opt.hal == "linux") {
       rt::lock_memory();
@@ -107,6 +108,11 @@ int main(int argc, char** argv) {
                               : firmware::run_fast(*robot, config, opt));
     }
     firmware::print_report(opt, world_file, runs);
+    for (const firmware::RunResult& r : runs)
+      if (r.reboot_requested) {
+        firmware::write_outputs(opt, world, runs);
+        return firmware::kRebootExitCode;
+      }
     firmware::write_outputs(opt, world, runs);
     if (opt.dump > 0 &&
         !cv::imwrite(opt.out + "/overview.png", sim::render_overview(world, runs[0].truth.path)))

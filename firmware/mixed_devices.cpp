@@ -67,11 +67,12 @@ linux_hal::CanDriveParams can_drive_params(const RobotConfig& config) {
   return p;
 }
 
-std::string laser_report(const linux_hal::UrgScanner& laser) {
-  char line[256];
+namespace {
+
+void laser_line(const linux_hal::UrgScanner& laser, char* line, std::size_t size) {
   const auto& ls = laser.driver().stats();
   std::snprintf(
-      line, sizeof line,
+      line, size,
       "laser driver: %llu scans, %llu bring-ups, %llu losses (%llu unplugs, %llu scan "
       "timeouts), %llu framing errors (%llu checksum), %llu reply timeouts",
       static_cast<unsigned long long>(ls.scans), static_cast<unsigned long long>(ls.bring_ups),
@@ -80,24 +81,59 @@ std::string laser_report(const linux_hal::UrgScanner& laser) {
       static_cast<unsigned long long>(ls.framing_errors),
       static_cast<unsigned long long>(ls.checksum_errors),
       static_cast<unsigned long long>(ls.reply_timeouts));
+}
+
+void drive_line(const linux_hal::CanDriveBase& drive, char* line, std::size_t size) {
+  const auto& ms = drive.master().stats();
+  std::snprintf(
+      line, size,
+      "drive master: %.*s, %llu cycles, %llu TPDOs, %llu EMCYs, %llu heartbeat losses, "
+      "%llu SDO timeouts, %llu commands ignored, %llu command timeouts",
+      static_cast<int>(to_string(drive.master().state()).size()),
+      to_string(drive.master().state()).data(), static_cast<unsigned long long>(ms.cycles),
+      static_cast<unsigned long long>(ms.tpdos), static_cast<unsigned long long>(ms.emcys),
+      static_cast<unsigned long long>(ms.heartbeat_losses),
+      static_cast<unsigned long long>(ms.sdo_timeouts),
+      static_cast<unsigned long long>(drive.commands_ignored()),
+      static_cast<unsigned long long>(drive.command_timeouts()));
+}
+
+}  // namespace
+
+std::string laser_report(const linux_hal::UrgScanner& laser) {
+  char line[320];
+  laser_line(laser, line, sizeof line);
   return line;
 }
 
 std::string drive_report(const linux_hal::CanDriveBase& drive) {
-  char line[256];
-  const auto& ms = drive.master().stats();
-  std::snprintf(line, sizeof line,
-                "drive master: %s, %llu cycles, %llu TPDOs, %llu EMCYs, %llu heartbeat losses, "
-                "%llu SDO timeouts, %llu commands ignored, %llu command timeouts",
-                std::string(to_string(drive.master().state())).c_str(),
-                static_cast<unsigned long long>(ms.cycles),
-                static_cast<unsigned long long>(ms.tpdos),
-                static_cast<unsigned long long>(ms.emcys),
-                static_cast<unsigned long long>(ms.heartbeat_losses),
-                static_cast<unsigned long long>(ms.sdo_timeouts),
-                static_cast<unsigned long long>(drive.commands_ignored()),
-                static_cast<unsigned long long>(drive.command_timeouts()));
+  char line[320];
+  drive_line(drive, line, sizeof line);
   return line;
+}
+
+void DriverCounters::publish(const linux_hal::UrgScanner& laser, std::int64_t now_ns) {
+  if (now_ns < next_laser_ns_) return;
+  next_laser_ns_ = now_ns + 200 * kMs;
+  Line l;
+  laser_line(laser, l.text.data(), l.text.size());
+  laser_.store(l);
+}
+
+void DriverCounters::publish(const linux_hal::CanDriveBase& drive, std::int64_t now_ns) {
+  if (now_ns < next_drive_ns_) return;
+  next_drive_ns_ = now_ns + 200 * kMs;
+  Line l;
+  drive_line(drive, l.text.data(), l.text.size());
+  drive_.store(l);
+}
+
+std::string DriverCounters::text() const {
+  std::string out;
+  Line l;
+  if (laser_.try_load(l) && l.text[0]) out += std::string(l.text.data()) + "\n";
+  if (drive_.try_load(l) && l.text[0]) out += std::string(l.text.data()) + "\n";
+  return out;
 }
 
 MixedDevices::MixedDevices(sim::SimRobot& robot, const RobotConfig& config,
@@ -142,12 +178,15 @@ void MixedDevices::watch(History& h, const hal::DeviceStatus& s, std::int64_t no
 
 void MixedDevices::pump_laser(int wait_ms) {
   laser_->pump(wait_ms);
-  watch(history_[0], laser_->status(), clock_());
+  const std::int64_t now = clock_();
+  watch(history_[0], laser_->status(), now);
+  counters_.publish(*laser_, now);
 }
 
 void MixedDevices::pump_drive(std::int64_t now_ns) {
   drive_->pump(now_ns);
   watch(history_[1], drive_->status(), now_ns);
+  counters_.publish(*drive_, now_ns);
 }
 
 void MixedDevices::drain_log() {

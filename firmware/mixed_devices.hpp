@@ -28,6 +28,7 @@
 #include "drivers/can/inproc_bus.hpp"
 #include "firmware/fast_drive.hpp"
 #include "firmware/robot_config.hpp"
+#include "hal/latest_slot.hpp"
 #include "hal/linux/can_drive_base.hpp"
 #include "hal/linux/urg_scanner.hpp"
 #include "hal/sim/sim_robot.hpp"
@@ -45,6 +46,23 @@ linux_hal::CanDriveParams can_drive_params(const RobotConfig& config);
 std::string laser_report(const linux_hal::UrgScanner& laser);
 std::string drive_report(const linux_hal::CanDriveBase& drive);
 
+// The same lines for the shell's `sensors`, while the drivers run: each device's I/O thread
+// (the only one that may read its driver's counters) formats its line into a fixed buffer, at
+// most every 200 ms, without allocating; the shell's thread reads them through seqlocks.
+class DriverCounters {
+ public:
+  void publish(const linux_hal::UrgScanner& laser, std::int64_t now_ns);
+  void publish(const linux_hal::CanDriveBase& drive, std::int64_t now_ns);
+  std::string text() const;  // any thread
+
+ private:
+  struct Line {
+    std::array<char, 320> text{};
+  };
+  hal::Seqlock<Line> laser_, drive_;
+  std::int64_t next_laser_ns_ = 0, next_drive_ns_ = 0;  // each touched by its own thread only
+};
+
 class MixedDevices {
  public:
   // `robot` must have been made with mixed_wire_params(). `can_log`: "" or a candump log path.
@@ -54,7 +72,9 @@ class MixedDevices {
   MixedDevices(const MixedDevices&) = delete;
   MixedDevices& operator=(const MixedDevices&) = delete;
 
-  DeviceOverrides overrides() { return {laser_.get(), drive_.get()}; }
+  DeviceOverrides overrides() {
+    return {laser_.get(), drive_.get(), [this] { return counters_.text(); }};
+  }
   // Lockstep: registers the pumps with the simulation; realtime: starts the devio threads.
   void start();
   void stop();
@@ -92,6 +112,7 @@ class MixedDevices {
   int log_fd_ = -1;
   std::int64_t log_epoch_ns_ = 0;   // wall clock - the run's clock
   std::array<History, 2> history_;  // laser, drive
+  DriverCounters counters_;
   std::atomic<bool> running_{false};
   std::thread laser_io_, can_io_, logger_;
 };

@@ -98,6 +98,8 @@ class Navigator {
   const RayFan& fan() const { return fan_; }
   const StereoCalibration& fastod_calibration() const { return rect_.calibration(); }
   Vec2 goal() const { return goal_; }
+  // A new goal (odometry frame) for the next step()s: the operator's `goal X Y`.
+  void set_goal(Vec2 goal) { goal_ = goal; }
   // The pose of the newest good pose estimate step() was given.
   const Pose2& last_pose() const { return last_pose_; }
 

@@ -45,7 +45,14 @@ std::string usage() {
          "deterministic)\n"
          "  --dump N      write the first N frames, calib.yaml and overview.png to --out, then "
          "stop\n"
-         "  --fault       inject a device fault, e.g. camera:freeze@10+2, drive:fault@20\n";
+         "  --fault       inject a device fault, e.g. camera:freeze@10+2, drive:fault@20\n"
+         "  --serve       run as the service: until SIGTERM (holding at the goal), READY=1 and\n"
+         "                WATCHDOG=1 to systemd; needs --realtime or --hal linux\n"
+         "  --shell-pty   serve the diagnostics shell on a new pty (its path is printed)\n"
+         "  --shell-serial DEV  ... on a serial device (baud: shell.serial_baud)\n"
+         "  --shell-socket PATH ... on a Unix stream socket\n"
+         "  --params FILE the parameter overlay: read after --config, written by `param save`\n"
+         "  --record-root DIR  where the shell's `record start` writes its logs\n";
 }
 
 Options parse_options(int argc, const char* const* argv) {
@@ -94,6 +101,18 @@ Options parse_options(int argc, const char* const* argv) {
       o.has_goal = true;
     } else if (a == "--record")
       o.record = value();
+    else if (a == "--serve")
+      o.serve = true;
+    else if (a == "--shell-pty")
+      o.shell_pty = true;
+    else if (a == "--shell-serial")
+      o.shell_serial = value();
+    else if (a == "--shell-socket")
+      o.shell_socket = value();
+    else if (a == "--params")
+      o.params = value();
+    else if (a == "--record-root")
+      o.record_root = value();
     else if (a == "--stall") {
       const std::string_view v = value();
       const auto plus = v.find('+');
@@ -106,10 +125,21 @@ Options parse_options(int argc, const char* const* argv) {
   }
   if (o.hal != "sim" && o.hal != "replay" && o.hal != "mixed" && o.hal != "linux")
     throw std::invalid_argument("--hal " + o.hal + ": unknown (sim, mixed, linux, replay)");
-  if (o.hal == "linux" && (!o.has_goal || o.mode == "route" || o.runs != 1 || o.realtime))
+  if (o.hal == "linux" &&
+      ((!o.has_goal && !o.serve) || o.mode == "route" || o.runs != 1 || o.realtime))
     throw std::invalid_argument(
         "--hal linux drives the real robot once, in real time, to --goal X,Y (metres from where "
-        "it starts) in mode fast, fused or laser");
+        "it starts), or with --serve waits for goals from the shell, in mode fast, fused or "
+        "laser");
+  if (o.serve && ((o.hal != "linux" && !o.realtime) || o.runs != 1 || o.hal == "replay" ||
+                  o.mode == "route" || o.dump > 0 || !o.script.empty()))
+    throw std::invalid_argument(
+        "--serve runs one drive in real time (--realtime, or --hal linux) with the perception "
+        "modes, until SIGTERM");
+  const bool shell = o.shell_pty || !o.shell_serial.empty() || !o.shell_socket.empty();
+  if (shell &&
+      (o.hal == "replay" || o.mode == "route" || o.dump > 0 || !o.script.empty() || o.runs != 1))
+    throw std::invalid_argument("--shell-*: the shell serves one drive (fast, fused or laser)");
   if (o.hal == "mixed" && (o.mode == "route" || !o.script.empty() || o.dump > 0))
     throw std::invalid_argument(
         "--hal mixed runs the perception modes (fast, fused, laser), not route/--script/--dump");

@@ -29,6 +29,14 @@ struct Options {
   // close counts as there.
   bool has_goal = false;
   double goal_x = 0.0, goal_y = 0.0, goal_radius_m = 1.0;
+  // Serving (the systemd service): run until SIGTERM, holding when the goal is reached, with
+  // READY/WATCHDOG to systemd; the shell's endpoints; the parameter overlay; where `record
+  // start` writes.
+  bool serve = false;
+  bool shell_pty = false;
+  std::string shell_serial, shell_socket;
+  std::string params;
+  std::string record_root;
   bool help = false;
 };
 

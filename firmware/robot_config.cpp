@@ -1,6 +1,9 @@
 #include "firmware/robot_config.hpp"
 
+#include <filesystem>
+
 #include "firmware/config_fields.hpp"
+#include "firmware/shell/password.hpp"
 #include "nav/core/yaml.hpp"
 
 namespace nearfar::firmware {
@@ -69,12 +72,28 @@ void near_section(const yaml::Node& n, NearParams& p) {
 
 // One reader for both entry points, so that a file and the same text in memory give the same
 // config and the same errors.
-RobotConfig from_root(const yaml::Node& root) {
-  RobotConfig c;
+RobotConfig from_root(const yaml::Node& root, RobotConfig c = {}) {
   if (root.is_null()) return c;
   if (!root.is_mapping()) root.fail("expected a mapping of sections");
   root.expect_keys(
-      {"camera", "laser", "drive", "body", "sim", "control", "loop", "nav", "devices"});
+      {"camera", "laser", "drive", "body", "sim", "control", "loop", "nav", "devices", "shell"});
+  if (const yaml::Node* n = root.find("shell")) {
+    n->expect_keys({"password_hash", "serial_baud", "unlock_timeout_s", "max_jog_s"});
+    // "" is allowed: no password, a read-only shell.
+    if (const yaml::Node* h = n->find("password_hash"); h && !h->is_null()) {
+      c.shell.password_hash = h->as_string();
+      if (!c.shell.password_hash.empty())
+        if (const std::string why = shell::check_password_hash(c.shell.password_hash); !why.empty())
+          h->fail(why);
+    }
+    integer(*n, "serial_baud", c.shell.serial_baud, 1200, 4000000);
+    double s = static_cast<double>(c.shell.unlock_timeout_ns) * 1e-9;
+    num(*n, "unlock_timeout_s", s, 10, 86400);
+    c.shell.unlock_timeout_ns = static_cast<std::int64_t>(s * 1e9);
+    s = static_cast<double>(c.shell.max_jog_ns) * 1e-9;
+    num(*n, "max_jog_s", s, 0.1, 30);
+    c.shell.max_jog_ns = static_cast<std::int64_t>(s * 1e9);
+  }
   if (const yaml::Node* d = root.find("devices")) parse_device_config(*d, c.devices);
   auto& s = c.sim;
   if (const yaml::Node* n = root.find("camera")) {
@@ -226,6 +245,19 @@ RobotConfig load_robot_config(const std::string& path) {
 
 RobotConfig parse_robot_config(std::string_view text, const std::string& name) {
   return from_root(yaml::parse(text, name));
+}
+
+RobotConfig apply_robot_config(RobotConfig base, std::string_view text, const std::string& name) {
+  return from_root(yaml::parse(text, name), std::move(base));
+}
+
+}  // namespace nearfar::firmware
+
+namespace nearfar::firmware {
+
+RobotConfig apply_robot_config_file(RobotConfig base, const std::string& path) {
+  if (path.empty() || !std::filesystem::exists(path)) return base;
+  return from_root(yaml::load_file(path), std::move(base));
 }
 
 }  // namespace nearfar::firmware

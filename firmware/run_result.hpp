@@ -27,6 +27,7 @@ struct RunResult {
   double loop_hz = 0.0;
   std::vector<std::string> events;  // "T s DEVICE: health (detail)" on every change
   bool has_loop = false;            // the perception loop ran (--mode fast)
+  bool reboot_requested = false;    // the shell's `reboot` ended it (exit code 3)
   LoopSummary loop;
 };
 

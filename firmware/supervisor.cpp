@@ -1,13 +1,27 @@
 #include "firmware/supervisor.hpp"
 
 #include "firmware/rt/threads.hpp"
+#include "firmware/service/sd_notify.hpp"
+#include "firmware/service/watchdog_feeder.hpp"
 
 namespace nearfar::firmware {
 
 Supervisor::Supervisor(hal::DriveBase& drive, std::int64_t timeout_ns, std::int64_t clear_after_ns)
     : drive_(drive), timeout_ns_(timeout_ns), clear_after_ns_(clear_after_ns) {}
 
+void Supervisor::notify_service(std::int64_t now_ns) {
+  if (!notifier_) return;
+  const std::uint64_t ticks = ticks_.load(std::memory_order_acquire);
+  if (!ready_sent_.load(std::memory_order_relaxed) && ticks > 0) {
+    notifier_->ready();
+    ready_sent_.store(true, std::memory_order_release);
+  }
+  if (feeder_ && feeder_->should_feed(now_ns, last_beat_.load(std::memory_order_acquire), ticks))
+    notifier_->watchdog();
+}
+
 bool Supervisor::check(std::int64_t now_ns) {
+  notify_service(now_ns);
   const std::int64_t beat = last_beat_.load(std::memory_order_acquire);
   if (now_ns - beat > timeout_ns_) {
     healthy_since_.store(0, std::memory_order_relaxed);

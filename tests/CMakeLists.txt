@@ -24,3 +24,8 @@ add_test(NAME kernel_guest
          COMMAND ${PROJECT_SOURCE_DIR}/tests/kernel/run.sh ${PROJECT_BINARY_DIR}
                  ${PROJECT_SOURCE_DIR}/tests/kernel/tests.txt)
 set_tests_properties(kernel_guest PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800)
+
+# scripts/check-systemd: systemd-analyze verify on both units (against the binaries built here)
+# and nearfar.service's security exposure (<= 2.0); exit 77 = SKIP without systemd-analyze.
+add_test(NAME check_systemd COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-systemd ${PROJECT_BINARY_DIR})
+set_tests_properties(check_systemd PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)

@@ -119,3 +119,10 @@ devices:
     heartbeat_ms: 20      # every node's heartbeat period
     heartbeat_timeout_ms: 60   # a silent drive faults and stops the other (and vice versa)
     sdo_timeout_ms: 50
+
+shell:                    # the diagnostics shell (--shell-pty / --shell-serial / --shell-socket)
+  password_hash: ""       # crypt(5) hash that `unlock` checks ("" = the shell is read-only);
+                          # make one with: nearfar-tool hash-password  (or mkpasswd -m sha-512)
+  serial_baud: 115200     # --shell-serial DEV
+  unlock_timeout_s: 600   # an idle unlocked session locks again
+  max_jog_s: 5            # `drive V W SECONDS` is capped to this

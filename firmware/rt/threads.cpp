@@ -11,14 +11,18 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "firmware/service/log.hpp"
+
 namespace nearfar::rt {
 namespace {
 
 std::atomic<bool> g_fifo_warned{false}, g_lock_warned{false};
 
+// Through the process log: a warning-priority journal entry under systemd, and in the shell's
+// `log tail`. Called from threads as they start, before they take on real-time work.
 void warn_once(std::atomic<bool>& flag, const std::string& text) {
   if (flag.exchange(true)) return;
-  std::fprintf(stderr, "\nnearfard: WARNING: %s\n\n", text.c_str());
+  firmware::service::Log::process().write(firmware::service::Level::warning, "rt", text);
 }
 
 // What EPERM from sched_setscheduler means on this machine.

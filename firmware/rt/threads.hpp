@@ -24,6 +24,7 @@ inline constexpr ThreadSpec kThreadTable[] = {
     {"sim", Policy::other, 0, 0, "the simulated world, in --realtime runs"},
     {"recorder", Policy::other, 0, 5, "writes recorded inputs to disk"},
     {"pictures", Policy::other, 0, 10, "draws and writes the fusion pictures"},
+    {"shell", Policy::other, 0, 5, "diagnostics shell sessions: serial, pty, Unix socket"},
     {"farod", Policy::idle, 0, 19, "FAR-OD: long-range learning, whatever CPU is left"},
 };
 

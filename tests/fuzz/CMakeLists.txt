@@ -88,8 +88,18 @@ function(nearfar_fuzz_slice name)
   target_compile_definitions(${name} PRIVATE $<TARGET_PROPERTY:${S_LIKE},COMPILE_DEFINITIONS>)
 endfunction()
 
+# The config reader checks the shell's password hash (libcrypt) with firmware/shell/password.cpp.
 file(GLOB _config_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/firmware/*config*.cpp)
-nearfar_fuzz_slice(nearfar_fuzz_config SOURCES ${_config_sources} LIBS nearfar_nav
+list(APPEND _config_sources ${PROJECT_SOURCE_DIR}/firmware/shell/password.cpp)
+nearfar_fuzz_slice(nearfar_fuzz_config SOURCES ${_config_sources} LIBS nearfar_nav crypt
+                   LIKE nearfar_firmware)
+# The shell: every firmware/shell/ file but the server (its I/O is not the parser's), the log
+# it writes to, and the config reader behind its parameters.
+file(GLOB _shell_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/firmware/shell/*.cpp)
+list(REMOVE_ITEM _shell_sources ${PROJECT_SOURCE_DIR}/firmware/shell/shell_server.cpp
+     ${PROJECT_SOURCE_DIR}/firmware/shell/password.cpp)
+list(APPEND _shell_sources ${PROJECT_SOURCE_DIR}/firmware/service/log.cpp)
+nearfar_fuzz_slice(nearfar_fuzz_shell SOURCES ${_shell_sources} LIBS nearfar_fuzz_config
                    LIKE nearfar_firmware)
 # The world loader also needs the fault table (faults.cpp) and HeightField::update_bounds
 # (raycast.cpp).
@@ -103,6 +113,7 @@ nearfar_fuzz(fuzz_scip_decode fuzz_scip_decode.cpp nearfar_drv_hokuyo)
 nearfar_fuzz(fuzz_yaml fuzz_yaml.cpp nearfar_core)
 nearfar_fuzz(fuzz_config fuzz_config.cpp nearfar_fuzz_config)
 nearfar_fuzz(fuzz_world fuzz_world.cpp nearfar_fuzz_world)
+nearfar_fuzz(fuzz_shell fuzz_shell.cpp nearfar_fuzz_shell)
 
 # The CAN stack is written alongside this target: fuzz it once its headers are there.
 if(TARGET nearfar_drv_can AND EXISTS ${PROJECT_SOURCE_DIR}/drivers/can/cia402_master.hpp

@@ -1,7 +1,7 @@
 file(GLOB NEARFAR_HIL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src IN LISTS NEARFAR_HIL_TESTS)
   get_filename_component(name ${src} NAME_WE)
-  nearfar_test(${name} SOURCES ${src} LIBS nearfar_sim)
+  nearfar_test(${name} SOURCES ${src} LIBS nearfar_sim crypt)
   target_compile_definitions(${name} PRIVATE NEARFARD_PATH="$<TARGET_FILE:nearfard>")
   add_dependencies(${name} nearfard)
 endforeach()

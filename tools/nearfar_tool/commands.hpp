@@ -20,5 +20,12 @@ class Args {
 int stereo_command(const Args& args);
 // scip-decode FILE: a raw capture of URG-to-host bytes as JSON lines; 2 on malformed input.
 int scip_decode_command(const std::string& path);
+// can-up --config FILE [--interface IF]: the drive bus's bitrate and restart-ms from the robot
+// configuration, then the link up (idempotent). 0 ok, 1 the link could not be configured, 2 bad
+// configuration.
+int can_up_command(const Args& args);
+// hash-password: reads a password (twice, without echo, from a terminal; one line otherwise) and
+// prints its crypt(5) hash for shell.password_hash. 2 for a password too short or unprintable.
+int hash_password_command();
 
 }  // namespace nearfar::tool

@@ -1,4 +1,5 @@
-// nearfar-tool: offline helpers around the firmware's stages. Exit codes: 0 ok, 2 bad input.
+// nearfar-tool: offline helpers around the firmware's stages, and the CAN set-up that
+// nearfar-can.service runs. Exit codes: 0 ok, 2 bad input (can-up: 1 = the link failed).
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -48,7 +49,14 @@ int main(int argc, char** argv) {
       "  C.yaml: nearfar calib.yaml, an OpenCV stereoCalibrate file (M1 D1 M2 D2 R T), or with\n"
       "  --calib-right, a pair of ROS camera_info files.\n"
       "       nearfar-tool scip-decode FILE\n"
-      "  FILE: raw bytes a Hokuyo URG sent to the host; prints one JSON line per SCIP 2.0 reply.\n";
+      "  FILE: raw bytes a Hokuyo URG sent to the host; prints one JSON line per SCIP 2.0 reply.\n"
+      "       nearfar-tool can-up --config nearfar.yaml [--interface IF]\n"
+      "  sets devices.drive.bitrate and restart_ms on the CAN interface (default\n"
+      "  devices.drive.interface) and brings it up; needs CAP_NET_ADMIN. Exit 1: the link could\n"
+      "  not be configured; 2: bad configuration.\n"
+      "       nearfar-tool hash-password\n"
+      "  reads a password (twice, not echoed) and prints the crypt(5) hash for the config's\n"
+      "  shell.password_hash.\n";
   if (argc < 2 || std::string(argv[1]) == "--help") {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -59,8 +67,13 @@ int main(int argc, char** argv) {
       if (argc != 3) throw std::invalid_argument("scip-decode takes exactly one FILE");
       return nearfar::tool::scip_decode_command(argv[2]);
     }
+    if (cmd == "hash-password") {
+      if (argc != 2) throw std::invalid_argument("hash-password takes no arguments");
+      return nearfar::tool::hash_password_command();
+    }
     const nearfar::tool::Args args(argc, argv, 2);
     if (cmd == "stereo") return nearfar::tool::stereo_command(args);
+    if (cmd == "can-up") return nearfar::tool::can_up_command(args);
     throw std::invalid_argument("unknown command '" + cmd + "'");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "nearfar-tool: %s\n%s", e.what(), usage);
