@@ -171,10 +171,9 @@ int linux_main(const Options& opt, const RobotConfig& config) {
     }
   });
   std::thread supervisor = start_supervisor_thread(sup, clock, done);
-  ControlLoop loop(
-      config.loop,
-      {*camera, *drive, pose, bumper, mode == NearMode::vision ? nullptr : laser.get()}, clock,
-      *nav, sup, nullptr);
+  ControlLoop loop(config.loop,
+                   {*camera, *drive, pose, bumper, laser.get(), mode != NearMode::vision}, clock,
+                   *nav, sup, nullptr);
   // Serving without a goal, the robot holds until the operator gives one (`goal X Y`).
   loop.attach({&ops->link(), &ops->recorder_slot(),
                opt.has_goal ? Autonomy::autonomous : Autonomy::hold, config.shell.max_jog_ns});
