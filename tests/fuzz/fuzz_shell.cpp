@@ -34,7 +34,9 @@ constexpr std::string_view kHash =
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  static service::Log log(64, std::fopen("/dev/null", "w"));
+  // Per input, ring only, one entry per input byte at most: its audit trail says whether the
+  // session was ever unlocked (a session may unlock, act and lock again within one read).
+  service::Log log(4096, nullptr);
   static const RobotConfig base = [] {
     RobotConfig c;
     c.shell.password_hash = std::string(kHash);
@@ -57,11 +59,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::string out = sh.open(session);
   // The first byte picks where the input is cut into reads, as a UART driver would.
   const std::size_t chunk = size > 0 ? 1 + data[0] % 64 : 1;
-  bool was_unlocked = false;
-  for (std::size_t at = 0; at < size && !session.closed; at += chunk) {
+  for (std::size_t at = 0; at < size && !session.closed; at += chunk)
     out += sh.receive(session, input.substr(at, chunk));
-    was_unlocked = was_unlocked || session.unlocked;
-  }
+  bool was_unlocked = session.unlocked;
+  for (const service::LogEntry& e : log.tail(4096))
+    was_unlocked = was_unlocked || e.text == "unlocked";
   // Every character of the password, as often as it occurs there, among the typed bytes.
   int need[256] = {};
   for (const char c : kPassword) ++need[static_cast<unsigned char>(c)];
