@@ -1,7 +1,5 @@
 #include "firmware/shell/shell.hpp"
 
-#include <time.h>
-
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -9,15 +7,10 @@
 #include "firmware/shell/command_line.hpp"
 #include "firmware/shell/map_view.hpp"
 #include "firmware/shell/shell_reports.hpp"
+#include "hal/clock.hpp"
 
 namespace nearfar::firmware::shell {
 namespace {
-
-std::int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 std::string crlf(std::string_view text) {
   std::string out;
@@ -89,7 +82,7 @@ std::vector<std::string> Shell::command_names() const {
 }
 
 std::int64_t Shell::now() const {
-  return sv_.wall_now ? sv_.wall_now() : monotonic_ns();
+  return sv_.wall_now ? sv_.wall_now() : hal::wall_ns();
 }
 
 const OperatorView* Shell::view() {
@@ -333,7 +326,7 @@ std::string Shell::record(Session& s, std::vector<std::string>& w) {
 std::string Shell::estop(Session& s, std::vector<std::string>& w) {
   // Anything but `estop clear` stops: a safety command does not fail on a stray word.
   if (w.size() == 1 || w[1] != "clear") {
-    sv_.link->estop(monotonic_ns());
+    sv_.link->estop(hal::wall_ns());
     audit(s, "ESTOP");
     return std::string("ESTOP: drives quick-stopped; the loop commands zero until `estop clear`") +
            (w.size() > 1 ? " (ignored: " + w[1] + ")" : "") + "\n";

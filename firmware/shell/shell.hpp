@@ -42,7 +42,7 @@ struct ShellServices {
   std::function<void()> reboot;                  // null: `reboot` is not available
   std::function<std::string()> driver_counters;  // mixed/linux: SCIP and CANopen counters
   std::function<std::string()> farod;            // null: FAR-OD is not running
-  std::function<std::int64_t()> wall_now;        // ns; null: CLOCK_MONOTONIC
+  std::function<std::int64_t()> wall_now;        // ns; null: hal::wall_ns()
   std::string version, hal;
   ShellConfig config;
 };

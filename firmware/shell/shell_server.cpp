@@ -6,7 +6,6 @@
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <termios.h>
-#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -14,18 +13,13 @@
 #include <stdexcept>
 
 #include "firmware/rt/threads.hpp"
+#include "hal/clock.hpp"
 
 namespace nearfar::firmware::shell {
 namespace {
 
 constexpr std::size_t kMaxPending = 64 * 1024;
 constexpr std::size_t kMaxClients = 4;
-
-std::int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 std::runtime_error failure(const std::string& what) {
   return std::runtime_error(what + ": " + std::strerror(errno));
@@ -56,7 +50,7 @@ ShellServer::ShellServer(Shell& shell, const ShellEndpoints& endpoints)
     sc.baud = ep_.serial_baud;
     sc.max_backoff_ns = 1'000'000'000;
     serial_ = std::make_unique<drivers::SerialPort>(sc);
-    serial_->open(monotonic_ns());  // absent now: maintain() retries
+    serial_->open(hal::wall_ns());  // absent now: maintain() retries
   }
   if (!ep_.socket_path.empty()) {
     sockaddr_un addr{};
@@ -189,7 +183,7 @@ void ShellServer::run() {
     // Serial ports are polled by reading with no wait, so the whole pass sleeps in poll().
     ::poll(fds.data(), fds.size(), 20);
     if (pty_master_ >= 0) serve_pty();
-    if (serial_) serve_serial(monotonic_ns());
+    if (serial_) serve_serial(hal::wall_ns());
     if (listen_fd_ >= 0) accept_clients();
     for (Client& c : clients_) serve_client(c);
     for (std::size_t i = 0; i < clients_.size();) {

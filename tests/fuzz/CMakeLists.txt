@@ -99,7 +99,7 @@ file(GLOB _shell_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/firmware/shell/
 list(REMOVE_ITEM _shell_sources ${PROJECT_SOURCE_DIR}/firmware/shell/shell_server.cpp
      ${PROJECT_SOURCE_DIR}/firmware/shell/password.cpp)
 list(APPEND _shell_sources ${PROJECT_SOURCE_DIR}/firmware/service/log.cpp)
-nearfar_fuzz_slice(nearfar_fuzz_shell SOURCES ${_shell_sources} LIBS nearfar_fuzz_config
+nearfar_fuzz_slice(nearfar_fuzz_shell SOURCES ${_shell_sources} LIBS nearfar_fuzz_config nearfar_hal
                    LIKE nearfar_firmware)
 # The world loader also needs the fault table (faults.cpp) and HeightField::update_bounds
 # (raycast.cpp).
