@@ -230,8 +230,21 @@ TEST(ServiceHil, WatchdogIsFedOnlyWhileTheLoopTicks) {
       {"--realtime", "--serve", "--stall", "6+5", "--config", sanitiser_config(dir).string()},
       {{"NOTIFY_SOCKET", (dir / "notify.sock").string()}, {"WATCHDOG_USEC", "400000"}},
       "WATCHDOG_PID");
+  // Watch until the freeze is over and feeding has resumed (a loaded machine runs the sanitised
+  // build's frames late, and so the freeze), or 180 s.
+  auto resumed = [&] {
+    double last = -1, gap_end = -1;
+    int after = 0;
+    for (const auto& [t, m] : sock.messages) {
+      if (m != "WATCHDOG=1") continue;
+      if (last >= 0 && t - last >= 4.0) gap_end = t, after = 0;
+      if (gap_end >= 0 && t > gap_end) ++after;
+      last = t;
+    }
+    return after >= 5;
+  };
   const double t0 = wall_s();
-  while (wall_s() - t0 < 25 && fw.alive()) {
+  while (wall_s() - t0 < 180 && fw.alive() && !resumed()) {
     sock.drain();
     usleep(10000);
   }
