@@ -136,12 +136,35 @@ class FirmwareProcess {
     }
     return got;
   }
-  // A command line and its reply: the shell prints a reply above a fresh prompt (erasing the
-  // prompt line with ESC [ K first), so the reply is complete when a prompt follows that.
+  // A command line and its reply. The shell echoes the line, then prints the reply above a fresh
+  // prompt (erasing the prompt line with ESC [ K first), so the reply is complete when a prompt
+  // follows the ESC [ K that follows this line's echo. Anchoring on the echo skips a late reply
+  // to an earlier line (a blank line's prompt, say) that was still in flight when this line was
+  // sent, which would otherwise end this read early and shift every later reply by one; only
+  // what follows the echo is returned. A line that is not echoed as typed (a password, a line
+  // the editor refuses) passes echoed = false and anchors on the ESC [ K alone.
   std::string command(const std::string& line, const std::string& prompt = "nearfar> ",
-                      double timeout_s = 60) {
+                      double timeout_s = 60, bool echoed = true) {
     send(line + "\r");
-    return read_shell("\x1b[K", prompt, timeout_s);
+    const std::string anchor = echoed ? line : std::string();
+    std::string got;
+    const double end = wall_s() + timeout_s;
+    char buf[4096];
+    std::size_t from = std::string::npos;
+    auto done = [&] {
+      const std::size_t a = got.find(anchor);
+      if (a == std::string::npos) return false;
+      const std::size_t k = got.find("\x1b[K", a + anchor.size());
+      if (k == std::string::npos) return false;
+      from = a;
+      return got.find(prompt, k + 3) != std::string::npos;
+    };
+    while (!done() && wall_s() < end) {
+      pollfd p{pty_, POLLIN, 0};
+      poll(&p, 1, 50);
+      for (ssize_t n; (n = read(pty_, buf, sizeof buf)) > 0;) got.append(buf, n);
+    }
+    return from == std::string::npos ? got : got.substr(from);
   }
 
  private:

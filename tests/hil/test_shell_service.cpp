@@ -127,9 +127,10 @@ TEST(ShellHil, AnswersGuardsJogsAndStopsOnEstop) {
   // Actuation: locked, then refused while autonomy drives, then forced.
   EXPECT_NE(fw.command("drive 0.5 0").find("needs `unlock`"), std::string::npos);
   EXPECT_NE(fw.command("unlock", "password: ").find("password: "), std::string::npos);
-  EXPECT_NE(fw.command("wrong-password").find("wrong password"), std::string::npos);
+  EXPECT_NE(fw.command("wrong-password", "nearfar> ", 60, false).find("wrong password"),
+            std::string::npos);
   fw.command("unlock", "password: ");
-  const std::string unlocked = fw.command(kPassword);
+  const std::string unlocked = fw.command(kPassword, "nearfar> ", 60, false);
   EXPECT_NE(unlocked.find("unlocked"), std::string::npos) << unlocked;
   EXPECT_EQ(unlocked.find(kPassword), std::string::npos) << "the password was echoed";
   EXPECT_NE(fw.command("drive 0.5 0").find("autonomy has the drives"), std::string::npos);
@@ -155,7 +156,8 @@ TEST(ShellHil, AnswersGuardsJogsAndStopsOnEstop) {
   EXPECT_LE(std::abs(measured(st)), 0.02) << st;
 
   // Bad lines are refused without harm: still estopped, still answering.
-  EXPECT_NE(fw.command(std::string(10000, 'x')).find("line longer than 256 bytes"),
+  EXPECT_NE(fw.command(std::string(10000, 'x'), "nearfar> ", 60, false)
+                .find("line longer than 256 bytes"),
             std::string::npos);
   // Binary: bytes a serial line delivers when the baud rate is wrong or a device babbles (NUL,
   // 8-bit, stray controls; the editing keys are the line editor's tests).
