@@ -15,6 +15,10 @@ foreach(stage stereo ground fastod map plan fusion vfh farod)
     target_link_libraries(nearfar_nav INTERFACE nearfar_${stage})
   endif()
 endforeach()
+# FAR-OD's feature network runs through OpenCV's dnn module (an ONNX model from tools/farod_train).
+if(TARGET nearfar_farod)
+  target_link_libraries(nearfar_farod PUBLIC opencv::dnn)
+endif()
 # Stages that build on other stages (data flows one way: stereo -> ground -> fastod -> map -> plan;
 # fusion -> vfh; ground, map -> farod).
 foreach(dep "ground:stereo" "fastod:ground" "fastod:map" "plan:map" "vfh:fusion" "farod:ground" "farod:map")

@@ -1,6 +1,7 @@
 # tests/fuzz: libFuzzer targets for the bytes that reach the robot from outside: the laser's
-# SCIP replies, the configuration and world files (and the YAML reader under both), and the
-# CAN bus. scripts/fuzz configures, builds and runs them; seeds are in corpus/<target>/.
+# SCIP replies, the configuration and world files (and the YAML reader under both), the
+# diagnostics shell's lines, FAR-OD's model files (the ONNX graph reader), and the CAN bus.
+# scripts/fuzz configures, builds and runs them; seeds are in corpus/<target>/.
 #
 # How this build is kept small and robust (NEARFAR_FUZZ=ON, Clang):
 # - The top level still configures the whole tree (it does under Clang 14 + libstdc++ 12), but
@@ -114,6 +115,12 @@ nearfar_fuzz(fuzz_yaml fuzz_yaml.cpp nearfar_core)
 nearfar_fuzz(fuzz_config fuzz_config.cpp nearfar_fuzz_config)
 nearfar_fuzz(fuzz_world fuzz_world.cpp nearfar_fuzz_world)
 nearfar_fuzz(fuzz_shell fuzz_shell.cpp nearfar_fuzz_shell)
+# The ONNX graph reader FeatureNet runs on model files: its one file as a slice, rather than
+# nearfar_farod (which would pull stereo, ground and map into the fuzz build); nearfar_core for
+# the include path.
+nearfar_fuzz_slice(nearfar_fuzz_onnx SOURCES ${PROJECT_SOURCE_DIR}/nav/farod/onnx_graph_io.cpp
+                   LIBS nearfar_core LIKE nearfar_farod)
+nearfar_fuzz(fuzz_onnx fuzz_onnx.cpp nearfar_fuzz_onnx)
 
 # The CAN stack is written alongside this target: fuzz it once its headers are there.
 if(TARGET nearfar_drv_can AND EXISTS ${PROJECT_SOURCE_DIR}/drivers/can/cia402_master.hpp
