@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
-project(nearfar VERSION 0.1.0 LANGUAGES CXX)
+project(nearfar VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Firmware for an off-road mobile robot: near-to-far stereo navigation")
 
 # Firmware for an off-road robot: see README.md. One target per library folder;
 # firmware/ is the only composition root.
@@ -51,3 +52,5 @@ if(NEARFAR_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
 add_subdirectory(systemd)
+# The Debian package (cpack -G DEB, scripts/package); last, so that it sees every install rule.
+include(NearfarPackaging)
