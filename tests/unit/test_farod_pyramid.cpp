@@ -29,17 +29,9 @@ StereoCalibration calib() {
 
 using V = Eigen::Vector3d;
 
-// The camera in the robot frame: pitched by the calibration, then rolled (right side down) by
-// roll_deg about its optical axis. Axes as OpenCV's: x right, y down, z forward.
-struct Camera {
-  V o, x, y, z;
-};
-Camera camera(const StereoCalibration& c, double roll_deg) {
-  const double p = deg2rad(c.camera_pitch_deg), r = deg2rad(roll_deg);
-  const V z(std::cos(p), 0, -std::sin(p)), x0(0, -1, 0), y0 = z.cross(x0);
-  return {V(c.mount_x_m, c.mount_y_m, c.camera_height_m), std::cos(r) * x0 + std::sin(r) * y0,
-          std::cos(r) * y0 - std::sin(r) * x0, z};
-}
+// The camera: test::test_camera (farod_test_camera.hpp).
+using Camera = test::TestCamera;
+constexpr auto camera = test::test_camera;
 
 // d = fx B / Z of the ground z = 0 for that camera: up . P = -h in camera axes.
 GroundPlane plane_for(const StereoCalibration& c, double roll_deg) {

@@ -26,16 +26,9 @@ namespace {
 
 using V = Eigen::Vector3d;
 
-// The camera in the rig's true frame (ground z = 0): pitched, then rolled right side down.
-struct Camera {
-  V o, x, y, z;
-};
-Camera camera(const StereoCalibration& c, double roll_deg) {
-  const double p = deg2rad(c.camera_pitch_deg), r = deg2rad(roll_deg);
-  const V z(std::cos(p), 0, -std::sin(p)), x0(0, -1, 0), y0 = z.cross(x0);
-  return {V(c.mount_x_m, c.mount_y_m, c.camera_height_m), std::cos(r) * x0 + std::sin(r) * y0,
-          std::cos(r) * y0 - std::sin(r) * x0, z};
-}
+// The camera: test::test_camera (farod_test_camera.hpp).
+using Camera = test::TestCamera;
+constexpr auto camera = test::test_camera;
 
 // The ground z = 0 seen by that camera: in disparity space and in the nominal robot frame.
 GroundPlane plane_for(const StereoCalibration& c, double roll_deg) {
