@@ -21,6 +21,10 @@ set(NEARFAR_X86_64_LEVEL "x86-64-v2" CACHE STRING "-march for x86-64 builds (emp
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND NEARFAR_X86_64_LEVEL)
   add_compile_options(-march=${NEARFAR_X86_64_LEVEL})
 endif()
+# No fused multiply-add contraction: GCC fuses a * b + c wherever the target has FMA (every
+# arm64, x86-64-v3), which moves results by an ulp, so a map cell's edge or a plan's tie would
+# differ between the robot's ARM board and the x86 machine its tests and replays run on.
+add_compile_options(-ffp-contract=off)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

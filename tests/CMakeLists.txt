@@ -2,16 +2,21 @@ find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 include(GoogleTest)
 
-# nearfar_test(NAME SOURCES... LIBS libs...): one GoogleTest binary, each TEST a CTest test.
+# nearfar_test(NAME SOURCES... LIBS libs... [LABEL label]): one GoogleTest binary, each TEST a
+# CTest test.
 function(nearfar_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "LABEL" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main nearfar_warnings)
   target_compile_definitions(${name} PRIVATE
     NEARFAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" NEARFAR_BINARY_DIR="${PROJECT_BINARY_DIR}")
   # A GTEST_SKIP() is a visible SKIP in ctest's report, never a pass. The label is the folder
-  # (unit, hil): scripts/cross-build chooses by it which tests run under qemu-user.
+  # (unit, hil) unless one is given (one only: gtest_discover_tests splits a list value):
+  # scripts/cross-build chooses by it which tests run under qemu-user.
   get_filename_component(_kind ${CMAKE_CURRENT_SOURCE_DIR} NAME)
+  if(T_LABEL)
+    set(_kind ${T_LABEL})
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 LABELS ${_kind}
                        SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()

@@ -24,7 +24,37 @@ double ppm_of(double rate) {
   return (1e6 / rate - 1.0) * 1e6;
 }
 
+// |a| * |b| as a 128-bit magnitude, from 32-bit halves.
+struct Magnitude {
+  std::uint64_t hi = 0, lo = 0;
+};
+Magnitude multiply(std::uint64_t a, std::uint64_t b) {
+  const std::uint64_t a0 = a & 0xffffffffu, a1 = a >> 32, b0 = b & 0xffffffffu, b1 = b >> 32;
+  const std::uint64_t p00 = a0 * b0, p01 = a0 * b1, p10 = a1 * b0, p11 = a1 * b1;
+  const std::uint64_t mid = (p00 >> 32) + (p01 & 0xffffffffu) + (p10 & 0xffffffffu);
+  return {p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32), (mid << 32) | (p00 & 0xffffffffu)};
+}
+std::uint64_t magnitude_of(std::int64_t v) {
+  return v < 0 ? 0 - static_cast<std::uint64_t>(v) : static_cast<std::uint64_t>(v);
+}
+int compare(const Magnitude& p, const Magnitude& q) {
+  if (p.hi != q.hi) return p.hi < q.hi ? -1 : 1;
+  if (p.lo != q.lo) return p.lo < q.lo ? -1 : 1;
+  return 0;
+}
+
 }  // namespace
+
+int sign_of_product_difference(std::int64_t a, std::int64_t b, std::int64_t c,
+                               std::int64_t d) noexcept {
+  const bool p_neg = (a < 0) != (b < 0) && a != 0 && b != 0;
+  const bool q_neg = (c < 0) != (d < 0) && c != 0 && d != 0;
+  const Magnitude p = multiply(magnitude_of(a), magnitude_of(b));
+  const Magnitude q = multiply(magnitude_of(c), magnitude_of(d));
+  if (p_neg != q_neg) return p_neg ? -1 : 1;  // opposite signs (a zero counts as positive)
+  const int m = compare(p, q);
+  return p_neg ? -m : m;
+}
 
 void validate(const DeviceClockConfig& c) {
   if (c.max_sync_samples < 1 || c.max_sync_samples > 1000)
@@ -167,9 +197,7 @@ void DeviceClock::fit() noexcept {
       while (m >= 2) {
         const Point& a = window(hull_[static_cast<std::size_t>(m - 2)]);
         const Point& b = window(hull_[static_cast<std::size_t>(m - 1)]);
-        const __int128 cross = static_cast<__int128>(b.x - a.x) * (c.h - a.h) -
-                               static_cast<__int128>(b.h - a.h) * (c.x - a.x);
-        if (cross > 0) break;
+        if (sign_of_product_difference(b.x - a.x, c.h - a.h, b.h - a.h, c.x - a.x) > 0) break;
         --m;
       }
       hull_[static_cast<std::size_t>(m++)] = i;

@@ -139,4 +139,9 @@ class DeviceClock {
   DeviceClockStats stats_;
 };
 
+// The sign of a * b - c * d, exact for every int64 (the hull test of the drift fit: device ms
+// times host ns overflows 64 bits for long windows). Portable: 32-bit ARM has no __int128.
+int sign_of_product_difference(std::int64_t a, std::int64_t b, std::int64_t c,
+                               std::int64_t d) noexcept;
+
 }  // namespace nearfar::drivers::urg

@@ -131,7 +131,10 @@ class Impl final : public SimRobot {
     thread_ = std::thread([this] {
       while (running_.load()) {
         const std::int64_t t = wall_clock_.now_ns();
-        advance_to(t);
+        // stop() is checked every step: on a CPU too slow for the world (an emulated guest),
+        // catching up takes longer than the wall time it catches up on, and a stop must not
+        // wait for it.
+        while (t_ + dt_ns_ <= t && running_.load(std::memory_order_relaxed)) step();
         wall_clock_.sleep_until(t + dt_ns_);
       }
     });

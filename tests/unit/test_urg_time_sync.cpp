@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -300,4 +302,29 @@ TEST(UrgTimeSync, SyncAndObserveDoNotAllocate) {
   EXPECT_LE(a.mallocs, 0);
   EXPECT_TRUE(clock.rate_fitted());
   EXPECT_NEAR(clock.drift_ppm(), 80.0, 10.0);
+}
+
+TEST(UrgTimeSync, ProductDifferenceSignIsExactBeyond64Bits) {
+  using nearfar::drivers::urg::sign_of_product_difference;
+  constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
+  constexpr std::int64_t kMin = std::numeric_limits<std::int64_t>::min();
+  // 3037000500^2 overflows int64 and exceeds 3037000499 * 3037000501 by exactly one.
+  EXPECT_EQ(sign_of_product_difference(3037000500, 3037000500, 3037000499, 3037000501), 1);
+  EXPECT_EQ(sign_of_product_difference(3037000499, 3037000501, 3037000500, 3037000500), -1);
+  EXPECT_EQ(sign_of_product_difference(-3037000500, 3037000500, -3037000499, 3037000501), -1);
+  EXPECT_EQ(sign_of_product_difference(kMin, kMin, kMax, kMax), 1);  // 2^126 > (2^63 - 1)^2
+  EXPECT_EQ(sign_of_product_difference(kMin, kMax, kMax, kMin), 0);
+  EXPECT_EQ(sign_of_product_difference(0, kMin, -1, 1), 1);
+  EXPECT_EQ(sign_of_product_difference(0, 5, 0, -7), 0);
+  EXPECT_EQ(sign_of_product_difference(-2, 3, -3, 2), 0);
+#if defined(__SIZEOF_INT128__)
+  std::mt19937_64 rng(7);
+  for (int i = 0; i < 20000; ++i) {
+    std::int64_t v[4];
+    for (auto& x : v) x = static_cast<std::int64_t>(rng()) >> (1 + rng() % 40);
+    const __int128 d = static_cast<__int128>(v[0]) * v[1] - static_cast<__int128>(v[2]) * v[3];
+    ASSERT_EQ(sign_of_product_difference(v[0], v[1], v[2], v[3]), (d > 0) - (d < 0))
+        << v[0] << " " << v[1] << " " << v[2] << " " << v[3];
+  }
+#endif
 }
