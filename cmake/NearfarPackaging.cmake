@@ -16,8 +16,8 @@
 #     build time by cmake/deb/make-etc-config.cmake (the source keeps /dev/video0 and
 #     /dev/ttyACM0: tests/hil and scripts/sim read it); the pristine copy stays in
 #     /usr/share/nearfar/nearfar.yaml. Shipped 0640 root:root, postinst gives it to the group.
-#   /usr/share/nearfar/worlds/*.yaml, /usr/share/nearfar/models/*.onnx (whatever FAR-OD models
-#     the source tree holds at configure time: firmware/CMakeLists.txt globs them)
+#   /usr/share/nearfar/worlds/*.yaml, /usr/share/nearfar/models/ (FAR-OD's shipped feature
+#     network and classifier defaults, nav/farod/models: firmware/CMakeLists.txt)
 #   /usr/share/doc/nearfar/: README.md, copyright, changelog.gz, systemd/README.md
 # Not the tests. The /etc file, the changelog and the lintian overrides are in the component
 # "deb", which is EXCLUDE_FROM_ALL: a plain `cmake --install` on the robot never overwrites an

@@ -19,11 +19,10 @@ target_link_libraries(nearfard PRIVATE nearfar_firmware nearfar_warnings)
 install(TARGETS nearfard RUNTIME DESTINATION bin)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/hal/sim/worlds/ DESTINATION share/nearfar/worlds FILES_MATCHING PATTERN "*.yaml")
 install(FILES config/nearfar.yaml DESTINATION share/nearfar)
-# FAR-OD's trained models, whichever the tree holds under nav/ or firmware/ (none yet:
-# the FAR-OD issue adds them; tests/data's fixtures are not models). CONFIGURE_DEPENDS: the next
-# build sees a model added.
-file(GLOB_RECURSE NEARFAR_MODELS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/nav/*.onnx
-     ${PROJECT_SOURCE_DIR}/firmware/*.onnx)
-if(NEARFAR_MODELS)
-  install(FILES ${NEARFAR_MODELS} DESTINATION share/nearfar/models)
-endif()
+# FAR-OD's shipped model: the feature network and the online classifier's defaults trained with
+# it (nav/farod/models, made by scripts/farod-model; its command.txt, curve.png and meta.json
+# say how). The installed /etc/nearfar/nearfar.yaml points at /usr/share/nearfar/models
+# (cmake/deb/make-etc-config.cmake).
+install(FILES ${PROJECT_SOURCE_DIR}/nav/farod/models/farod_net.onnx
+              ${PROJECT_SOURCE_DIR}/nav/farod/models/farod_defaults.yaml
+        DESTINATION share/nearfar/models)

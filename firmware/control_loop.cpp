@@ -189,6 +189,7 @@ void ControlLoop::publish(std::int64_t now, bool pose_ok, const NavOutput* out) 
   }
   v.plan_blocked = last_blocked_;
   v.map = map_;
+  nav_.far_view(v.farod);
   op_->publish();
 }
 
@@ -208,6 +209,10 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
   stats_.alloc_counting = rt::alloc_counting_available();
   allocs_at_warm_ = rt::watched_allocations();
   rt::watch_this_thread(true);
+  // FAR-OD's worker (if any) lives as long as the loop; its start allocates (a thread).
+  rt::watch_this_thread(false);
+  nav_.start_far(clock_.lockstep());
+  rt::watch_this_thread(true);
   std::int64_t next = clock_.now_ns();
   bool stopped_for_stale = false;
   const bool laser_required = dev_.laser && dev_.laser_required;
@@ -221,6 +226,9 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
     std::int64_t now = clock_.now_ns();
     sup_.heartbeat(now);
     ++stats_.polls;
+    // The newest FAR-OD map that is visible now (lockstep: after its compute time; this may
+    // wait for the worker, which costs no simulated time: farod_worker.hpp).
+    nav_.far_sync(now);
     rec_ = slot_->begin_poll();
     operator_commands(now);
     // Drives that the supervisor quick-stopped come back once it has cleared; a quick stop
@@ -298,6 +306,7 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
     clock_.charge(lockstep ? hal::thread_cpu_ns() - c0 : hal::wall_ns() - w0);
     rt::watch_this_thread(true);
     now = clock_.now_ns();
+    nav_.far_handoff(now);
     const std::int64_t latency = now - frame_.left_stamp_ns;
     stats_.latency.add(latency);
     coarse_[kStageCount].add(latency);
@@ -343,6 +352,7 @@ void ControlLoop::run(const std::function<bool()>& should_stop) {
   }
   rec_ = nullptr;
   rt::watch_this_thread(false);
+  nav_.stop_far();
   if (stats_.cycles >= static_cast<std::uint64_t>(p_.warmup_cycles))
     stats_.heap_allocations_after_warmup = rt::watched_allocations() - allocs_at_warm_;
 }

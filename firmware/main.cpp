@@ -59,6 +59,19 @@ int main(int argc, char** argv) {
       return 0;
     }
     config = firmware::apply_robot_config_file(firmware::load_robot_config(opt.config), opt.params);
+    // The paper's modes 2 and 3: FAR-OD next to FAST-OD. Its files are checked here, so that a
+    // missing model or warm-up is bad input (exit 2), never a run that quietly drives without.
+    firmware::FarodConfig& far = config.nav.farod;
+    far.mode = opt.mode == "far"           ? firmware::FarodMode::untrained
+               : opt.mode == "far-trained" ? firmware::FarodMode::trained
+                                           : firmware::FarodMode::off;
+    if (!opt.farod_params.empty()) far.trained_params = opt.farod_params;
+    far.save_params = opt.save_params;
+    try {
+      firmware::check_farod_files(far);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(e.what());  // a file's fault, not the command line's: no usage
+    }
     if (opt.hal == "replay") return firmware::replay_main(opt, config);
     if (opt.hal == "linux") {
       rt::lock_memory();
@@ -80,6 +93,7 @@ int main(int argc, char** argv) {
     // firmware's threads are the ones in firmware/rt/threads.hpp, so OpenCV runs inline.
     cv::setNumThreads(0);
     std::vector<firmware::RunResult> runs;
+    std::vector<firmware::FarodSummary> far_runs;
     for (int i = 0; i < opt.runs; ++i) {
       sim::SimRobotParams p = config.sim;
       p.seed = opt.seed + static_cast<std::uint64_t>(i);
@@ -87,6 +101,18 @@ int main(int argc, char** argv) {
       p.faults = opt.faults;
       if (opt.hal == "mixed") p.wire = firmware::mixed_wire_params(config);
       auto robot = sim::make_sim_robot(world, p);
+      // This run's FAR-OD: its pictures, and where its worker leaves the summary when it stops.
+      firmware::RobotConfig run_config = config;
+      run_config.nav.farod.seed = p.seed;
+      run_config.nav.farod.pictures_dir = opt.out;
+      run_config.nav.farod.sink.runs = &far_runs;
+      const std::size_t far_before = far_runs.size();
+      auto attach_farod = [&] {
+        if (far_runs.size() > far_before && !runs.empty()) {
+          runs.back().has_farod = true;
+          runs.back().farod = far_runs.back();
+        }
+      };
       if (opt.hal == "mixed") {
         std::string can_log;
         if (!opt.out.empty()) {
@@ -96,7 +122,8 @@ int main(int argc, char** argv) {
         }
         firmware::MixedDevices wired(*robot, config, can_log);
         wired.start();
-        runs.push_back(firmware::run_fast(*robot, config, opt, wired.overrides()));
+        runs.push_back(firmware::run_fast(*robot, run_config, opt, wired.overrides()));
+        attach_farod();
         wired.stop();
         wired.report_into(runs.back().events);
         continue;
@@ -105,7 +132,8 @@ int main(int argc, char** argv) {
       // --dump and --script use the scripted drive: they are about the sensors, not the brain.
       const bool scripted = opt.mode == "route" || opt.dump > 0 || !script.empty();
       runs.push_back(scripted ? firmware::run_scripted(*robot, config, opt, script)
-                              : firmware::run_fast(*robot, config, opt));
+                              : firmware::run_fast(*robot, run_config, opt));
+      attach_farod();
     }
     firmware::print_report(opt, world_file, runs);
     for (const firmware::RunResult& r : runs)

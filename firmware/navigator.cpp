@@ -34,6 +34,43 @@ Navigator::Navigator(const NavParams& params, const StereoCalibration& camera, V
     near_ = std::make_unique<NearRange>(p_.near, c, p_.laser_mount, p_.vehicle_map);
     pictures_.prepare([&](FusionSnapshot& s) { near_->prepare(s, {c.width, c.height}); });
   }
+  if (p_.farod.mode != FarodMode::off) {
+    far_ =
+        std::make_unique<FarodWorker>(p_.farod, camera, p_.vehicle_map, c.width, cloud_.capacity());
+    moved_ = VehicleMap(p_.vehicle_map);
+    merged_ = VehicleMap(p_.vehicle_map);
+  }
+}
+
+VehicleMap* Navigator::far_merge(std::int64_t now_ns, bool pose_ok) {
+  const FarodResult* r = far_->latest();
+  if (!r) return &vmap_;
+  move_map(r->map, vmap_.pose, moved_);
+  merge_ = merge_near_far(vmap_, moved_, now_ns, p_.farod.farod.far_map, merged_);
+  if (merge_.dropped) {
+    ++stale_frames_;
+    far_->count_dropped();
+  }
+  if (far_new_) {
+    // Once per far map, at its own pose: written every frame, the same evidence would count
+    // fifteen times over in the global map's running average.
+    far_new_ = false;
+    if (!merge_.dropped && pose_ok) gmap_.write(r->map, r->map.pose);
+  }
+  return merge_.dropped ? &vmap_ : &merged_;
+}
+
+void Navigator::far_view(FarodView& v) const {
+  v.running = far_ != nullptr;
+  if (!far_) return;
+  v.mode = p_.farod.mode;
+  v.status = far_->status();
+  v.offered = far_->offered();
+  const std::uint64_t seen = v.status.frames + 1;  // + the one in hand or waiting
+  v.overwritten = v.offered > seen ? v.offered - seen : 0;
+  v.stale_frames = stale_frames_;
+  v.far_age_ms = far_->latest() ? merge_.far_age_ms : -1.0;
+  v.far_used = far_->latest() && !merge_.dropped;
 }
 
 DriveDecision Navigator::avoid(DriveDecision d, double goal_bearing, bool pose_ok) {
@@ -63,18 +100,18 @@ DriveDecision Navigator::avoid(DriveDecision d, double goal_bearing, bool pose_o
   return out;
 }
 
-void Navigator::remember(const Pose2& pose) {
+void Navigator::remember(const Pose2& pose, VehicleMap& into) {
   const double reach = p_.rays.max_range_m;
   const float lethal = p_.rays.lethal_cost;
   const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
   for (int a = 0; a < vmap_.angles(); ++a) {
     for (int r = 0; r < vmap_.ranges() && vmap_.range_of(r) <= reach; ++r) {
-      if (vmap_.confidence(a, r) >= 0.3f) continue;  // the eyes see it: trust them
+      if (into.confidence(a, r) >= 0.3f) continue;  // the eyes see it: trust them
       const Vec2 v = vmap_.centre_of(a, r);
       int ix, iy;
       if (!gmap_.cell_of(pose.x + c * v.x - s * v.y, pose.y + s * v.x + c * v.y, ix, iy)) continue;
       if (gmap_.cost(ix, iy) >= lethal && gmap_.confidence(ix, iy) >= 0.5f)
-        vmap_.write(a, r, gmap_.cost(ix, iy), gmap_.confidence(ix, iy) * p_.memory_confidence);
+        into.write(a, r, gmap_.cost(ix, iy), gmap_.confidence(ix, iy) * p_.memory_confidence);
     }
   }
 }
@@ -132,14 +169,17 @@ NavOutput Navigator::step(const hal::StereoFrame& frame, const hal::PoseEstimate
   }
   ++frames_;
   lap(kNear);
+  plan_ = far_ ? far_merge(frame.left_stamp_ns, pose_ok) : &vmap_;
   if (pose_ok) gmap_.write(vmap_, pose.pose);
   const bool bump = bumper.pressed && !was_pressed_;
   was_pressed_ = bumper.pressed;
   if (bump && pose_ok) mark_bump(pose.pose);
-  if (pose_ok) remember(pose.pose);
+  if (pose_ok) remember(pose.pose, *plan_);
+  // FAR-OD gets the frame with this cycle's stereo; handed over after the cycle (far_handoff).
+  if (far_ && pose_ok) far_->offer(frame, cloud_, ground_, last_pose_);
   lap(kMaps);
   // Tactics from the vehicle map (the eyes), strategy from the global map (the memory).
-  caster_.cast(vmap_, fan_);
+  caster_.cast(*plan_, fan_);
   steering_.candidates(fan_, last_pose_, candidates_);
   int chosen = -1;
   if (candidates_.count > 0) {

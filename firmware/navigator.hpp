@@ -2,6 +2,11 @@
 // The perception and planning pipeline of one control cycle, wired from the nav/ stages:
 // rectify (and scale to FAST-OD's resolution) -> disparity -> point cloud -> ground plane ->
 // FAST-OD into the vehicle map -> global map -> ray fan -> A* on rays to the goal -> steering.
+// With FAR-OD (NavParams::farod, --mode far / far-trained) the frame is also offered to the
+// FAR-OD worker, and the newest far map, moved to the current pose, is merged with the near map
+// (near within 5 m, beyond it the costlier) into the map the rays are cast in; each far map is
+// written into the global map once, when it arrives, so that A* plans the route with it:
+// strategy from far, tactics from near (Hadsell et al. sec. 6).
 // Everything is allocated at construction; step() does not allocate.
 #include <array>
 #include <cstdint>
@@ -9,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "firmware/farod_worker.hpp"
 #include "firmware/near_range.hpp"
 #include "hal/bumper.hpp"
 #include "hal/drive_base.hpp"
@@ -65,6 +71,17 @@ struct NavParams {
   double bumper_ahead_m = 0.6;  // where a bump marks an obstacle, robot frame
   NearParams near;              // --mode fused / laser (near_range.hpp)
   hal::ScannerMount laser_mount;
+  FarodConfig farod;  // --mode far / far-trained (farod_worker.hpp); mode off: FAST-OD only
+};
+
+// What the shell's `farod` shows (OperatorView::farod).
+struct FarodView {
+  bool running = false;
+  FarodMode mode = FarodMode::off;
+  FarodStatus status;
+  std::uint64_t offered = 0, overwritten = 0, stale_frames = 0;
+  double far_age_ms = -1;  // the newest far map's age at the last frame; -1: none yet
+  bool far_used = false;   // merged into the last frame's plan (not too old)
 };
 
 struct NavOutput {
@@ -92,7 +109,28 @@ class Navigator {
   hal::SpscRing<FusionSnapshot>& pictures() { return pictures_; }
   const NearRange* near_range() const { return near_.get(); }
 
-  const VehicleMap& vehicle_map() const { return vmap_; }
+  // The map the rays were cast in: the near map, merged with the far map when FAR-OD runs.
+  const VehicleMap& vehicle_map() const { return *plan_; }
+  const VehicleMap& near_map() const { return vmap_; }
+
+  // FAR-OD (all no-ops without it). The loop's side, on the loop's thread: start the worker
+  // with the loop, take a visible result at every poll (lockstep: may wait for the worker,
+  // farod_worker.hpp), hand the frame over after each cycle, stop with the loop.
+  void start_far(bool lockstep) {
+    if (far_) far_->start(lockstep);
+  }
+  void far_sync(std::int64_t now_ns) {
+    if (far_ && far_->sync(now_ns)) far_new_ = true;
+  }
+  void far_handoff(std::int64_t now_ns) {
+    if (far_) far_->handoff(now_ns);
+  }
+  void stop_far() {
+    if (far_) far_->stop();
+  }
+  FarodWorker* far() { return far_.get(); }
+  // No heap allocation.
+  void far_view(FarodView& v) const;
   const GlobalMap& global_map() const { return gmap_; }
   const GroundPlane& ground() const { return ground_; }
   const RayFan& fan() const { return fan_; }
@@ -128,12 +166,20 @@ class Navigator {
   hal::SpscRing<FusionSnapshot> pictures_{4};
   std::uint64_t frames_ = 0;
   double last_speed_mps_ = 0.0, last_yaw_ = 0.0;
+  std::unique_ptr<FarodWorker> far_;
+  VehicleMap moved_, merged_;  // FAR-OD: the far map at the current pose; near + far
+  VehicleMap* plan_ = &vmap_;
+  bool far_new_ = false;  // a far map arrived since the last frame
+  MergeStats merge_;
+  std::uint64_t stale_frames_ = 0;
 
   // VFH+ on the near-range grid towards the planner's choice: the decision's direction and
   // speed become VFH+'s.
   DriveDecision avoid(DriveDecision d, double goal_bearing, bool pose_ok);
 
-  void remember(const Pose2& pose);
+  void remember(const Pose2& pose, VehicleMap& into);
+  // The newest far map moved to the near map's pose and merged with it; the map to plan on.
+  VehicleMap* far_merge(std::int64_t now_ns, bool pose_ok);
   void mark_bump(const Pose2& pose);
 };
 

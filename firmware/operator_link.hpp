@@ -106,6 +106,7 @@ struct OperatorView {
   double estop_reaction_ms = 0;  // wall time from the shell's request to the loop's stop
   double cycle_wall_ms = 0;      // wall time per loop cycle (frame to frame), averaged
   shell::MapView map;
+  FarodView farod;  // navigator.hpp; running false: FAST-OD only
 };
 
 // What the loop learns from the operator; the shell's side of the handoffs. Construct before

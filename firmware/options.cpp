@@ -24,7 +24,7 @@ T number(std::string_view opt, std::string_view text) {
 std::string usage() {
   return "usage: nearfard [--hal sim|mixed|linux|replay] [--log DIR] [--goal X,Y] [--world "
          "NAME|FILE] [--mode "
-         "fast|fused|laser|route]\n"
+         "fast|far|far-trained|fused|laser|route]\n"
          "                [--config FILE] [--record DIR] [--stall AT+DURATION]\n"
          "                [--script FILE] [--seed S] [--runs N] [--realtime] [--max-time SECONDS]\n"
          "                [--out DIR] [--dump N] [--fault "
@@ -36,6 +36,13 @@ std::string usage() {
          "  --hal linux   the real robot: the devices of the config's devices: section; drives\n"
          "                to --goal X,Y (metres, x ahead and y left of where it starts)\n"
          "  --mode fast   FAST-OD, vehicle and global maps, ray casting + A* on rays (default)\n"
+         "  --mode far    FAST-OD plus FAR-OD, the long-range vision learned online, from the\n"
+         "                trainer's default parameters (the paper's mode 2)\n"
+         "  --mode far-trained  FAR-OD from a warm-up drive's parameters (mode 3): loaded from\n"
+         "                nav.farod.trained_params or --farod-params FILE; refuses to start\n"
+         "                without them\n"
+         "  --save-params FILE  far, far-trained: write the classifier's parameters at the end\n"
+         "  --farod-params FILE far-trained: the parameters to start from\n"
          "  --mode fused  FAST-OD plus the laser + stereo occupancy grid and VFH+ (Kumar et al.)\n"
          "  --mode laser  the laser's map alone with VFH+, for comparison\n"
          "  --mode route  drive the world's reference route by pure pursuit on the pose source\n"
@@ -113,6 +120,10 @@ Options parse_options(int argc, const char* const* argv) {
       o.params = value();
     else if (a == "--record-root")
       o.record_root = value();
+    else if (a == "--save-params")
+      o.save_params = value();
+    else if (a == "--farod-params")
+      o.farod_params = value();
     else if (a == "--stall") {
       const std::string_view v = value();
       const auto plus = v.find('+');
@@ -145,10 +156,17 @@ Options parse_options(int argc, const char* const* argv) {
         "--hal mixed runs the perception modes (fast, fused, laser), not route/--script/--dump");
   if (o.hal == "replay" && o.log.empty())
     throw std::invalid_argument("--hal replay needs --log DIR");
-  if (o.mode != "route" && o.mode != "fast" && o.mode != "fused" && o.mode != "laser")
+  if (o.mode != "route" && o.mode != "fast" && o.mode != "fused" && o.mode != "laser" &&
+      o.mode != "far" && o.mode != "far-trained")
     throw std::invalid_argument("--mode " + o.mode +
-                                ": not available yet (this build has: fast, fused, laser, route; "
-                                "far and far-trained arrive with FAR-OD)");
+                                ": unknown (fast, far, far-trained, fused, laser, route)");
+  const bool far = o.mode == "far" || o.mode == "far-trained";
+  if (!o.save_params.empty() && !far)
+    throw std::invalid_argument("--save-params: only in --mode far or far-trained");
+  if (!o.farod_params.empty() && o.mode != "far-trained")
+    throw std::invalid_argument("--farod-params: only in --mode far-trained");
+  if (far && (o.dump > 0 || !o.script.empty()))
+    throw std::invalid_argument("--mode " + o.mode + ": not with --dump or --script");
   if (o.runs < 1 || o.runs > 1000) throw std::invalid_argument("--runs: must be 1..1000");
   if (!(o.max_time_s > 0)) throw std::invalid_argument("--max-time: must be > 0");
   if (o.dump < 0) throw std::invalid_argument("--dump: must be >= 0");

@@ -10,10 +10,15 @@
 namespace nearfar::firmware {
 
 struct Options {
-  std::string hal = "sim";    // sim; mixed (real drivers, emulated devices); replay (a recording)
-  std::string mode = "fast";  // fast: FAST-OD + planners; route: the scripted drive
-  std::string log;            // --hal replay: the log directory
-  std::string record;         // record every run's sensor inputs under this directory
+  std::string hal = "sim";  // sim; mixed (real drivers, emulated devices); replay (a recording)
+  // fast: FAST-OD + planners (the paper's mode 1); far: + FAR-OD from the default parameters
+  // (2); far-trained: + FAR-OD from a warm-up drive's parameters (3); fused, laser: Kumar et
+  // al.'s near range; route: the scripted drive
+  std::string mode = "fast";
+  std::string save_params;   // far / far-trained: the classifier's parameters at the end
+  std::string farod_params;  // far-trained: instead of nav.farod.trained_params
+  std::string log;           // --hal replay: the log directory
+  std::string record;        // record every run's sensor inputs under this directory
   double stall_at_s = -1.0, stall_s = 0.0;  // --stall AT+DURATION: freeze the loop (tests)
   std::string world = "course1";
   std::string config;  // robot config YAML ("" = built-in defaults)

@@ -1,5 +1,6 @@
 #include "firmware/report.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -8,6 +9,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "firmware/farod_pictures.hpp"
 #include "hal/sim/overview.hpp"
 
 namespace nearfar::firmware {
@@ -28,6 +30,42 @@ std::string json_string(const std::string& s) {
   return o + "\"";
 }
 
+// The issue's figure of merit: the mean held-out error over FAR-OD frames 10-50 (the paper's
+// Fig. 8 window once learning has settled); NaN when none of those frames had held-out windows.
+double error_10_50(const FarodSummary& f) {
+  double sum = 0;
+  int n = 0;
+  for (std::size_t i = 10; i <= 50 && i < f.error_rate.size(); ++i)
+    if (std::isfinite(f.error_rate[i])) {
+      sum += f.error_rate[i];
+      ++n;
+    }
+  return n ? sum / n : std::nan("");
+}
+
+// JSON has no NaN: a frame without held-out windows is null.
+std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+void farod_json(std::ostringstream& js, const FarodSummary& f) {
+  js << ", \"farod\": {\"mode\": " << json_string(std::string(to_string(f.mode)))
+     << ", \"frames\": " << f.frames << ", \"hz\": " << f.hz << ", \"error_rate\": [";
+  for (std::size_t k = 0; k < f.error_rate.size(); ++k)
+    js << (k ? ", " : "") << json_number(f.error_rate[k]);
+  js << "], \"error_rate_mean_10_50\": " << json_number(error_10_50(f))
+     << ", \"time_ms\": {\"p50\": " << f.time_p50_ms << ", \"p99\": " << f.time_p99_ms
+     << "}, \"frames_offered\": " << f.offered << ", \"frames_overwritten\": " << f.overwritten
+     << ", \"results_taken\": " << f.results_taken
+     << ", \"stale_far_map_frames\": " << f.far_maps_dropped << ", \"pictures\": " << f.pictures
+     << ", \"params_loaded\": " << json_string(f.params_loaded)
+     << ", \"params_saved\": " << json_string(f.params_saved)
+     << ", \"failure\": " << json_string(f.failure) << "}";
+}
+
 double run_time(const RunResult& r) {
   return r.truth.finished ? r.truth.finish_time_s : r.truth.time_s;
 }
@@ -46,6 +84,10 @@ std::vector<std::pair<std::string, double>> figures(const RunResult& r) {
   if (r.has_loop) {
     f.push_back({"deadline_misses", static_cast<double>(r.loop.deadline_misses)});
     f.push_back({"loop_heap_allocations", static_cast<double>(r.loop.heap_allocations)});
+  }
+  if (r.has_farod) {
+    f.push_back({"farod_frames", static_cast<double>(r.farod.frames)});
+    f.push_back({"farod_hz", r.farod.hz});
   }
   return f;
 }
@@ -90,6 +132,25 @@ void print_report(const Options& o, const std::string& world_file,
     for (const std::string& b : r.truth.bumped)
       std::printf("  seed %llu: bumped %s\n", seed, b.c_str());
     for (const std::string& e : r.events) std::printf("  seed %llu: %s\n", seed, e.c_str());
+    if (r.has_farod) {
+      const FarodSummary& fs = r.farod;
+      std::printf(
+          "  seed %llu: FAR-OD (%s): %llu frames at %.2f Hz, error rate frames 10-50 %.1f%%, "
+          "compute p50 %.0f p99 %.0f ms; %llu of %llu frames overwritten, %llu frames with a "
+          "stale far map\n",
+          seed, std::string(to_string(fs.mode)).c_str(), static_cast<unsigned long long>(fs.frames),
+          fs.hz, 100.0 * error_10_50(fs), fs.time_p50_ms, fs.time_p99_ms,
+          static_cast<unsigned long long>(fs.overwritten),
+          static_cast<unsigned long long>(fs.offered),
+          static_cast<unsigned long long>(fs.far_maps_dropped));
+      if (!fs.params_loaded.empty())
+        std::printf("  seed %llu: FAR-OD parameters loaded from %s\n", seed,
+                    fs.params_loaded.c_str());
+      if (!fs.params_saved.empty())
+        std::printf("  seed %llu: FAR-OD parameters saved to %s\n", seed, fs.params_saved.c_str());
+      if (!fs.failure.empty())
+        std::printf("  seed %llu: FAR-OD FAILED: %s\n", seed, fs.failure.c_str());
+    }
     if (r.has_loop && r.loop.supervisor_trips)
       std::printf("  seed %llu: supervisor stopped the drives %llu time(s)\n", seed,
                   static_cast<unsigned long long>(r.loop.supervisor_trips));
@@ -129,6 +190,7 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
            << L.stage_p99_ms[k].second;
       js << "}";
     }
+    if (r.has_farod) farod_json(js, r.farod);
     js << ", \"end_reason\": " << json_string(r.end_reason) << ", \"events\": [";
     for (std::size_t k = 0; k < r.events.size(); ++k)
       js << (k ? ", " : "") << json_string(r.events[k]);
@@ -148,6 +210,14 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
       if (!cv::imwrite(ov, sim::render_overview(world, r.truth.path)))
         throw std::runtime_error(ov + ": cannot write");
     }
+  }
+  std::vector<std::vector<double>> errors;
+  for (const RunResult& r : runs)
+    if (r.has_farod) errors.push_back(r.farod.error_rate);
+  if (!errors.empty()) {
+    const std::string plot = o.out + "/farod_error.png";
+    if (!cv::imwrite(plot, farod_error_plot(errors)))
+      throw std::runtime_error(plot + ": cannot write");
   }
   const double n = static_cast<double>(runs.size());
   js << "], \"mean\": {";

@@ -70,9 +70,48 @@ void near_section(const yaml::Node& n, NearParams& p) {
   }
 }
 
+// A relative file name in the config is relative to the config file, so that the shipped
+// config names the shipped model wherever it is installed or checked out.
+std::string relative_to(const std::string& base_dir, const std::string& path) {
+  if (path.empty() || base_dir.empty() || std::filesystem::path(path).is_absolute()) return path;
+  return (std::filesystem::path(base_dir) / path).lexically_normal().string();
+}
+
+// nav.farod: FAR-OD (--mode far / far-trained; firmware/farod_worker.hpp).
+void farod_section(const yaml::Node& n, FarodConfig& p, const std::string& base_dir) {
+  n.expect_keys({"model", "defaults", "trained_params", "width", "picture_every",
+                 "lockstep_quantum_ms", "max_age_s", "epochs_per_frame", "learning_rate",
+                 "weight_decay", "ring_per_class", "held_out_fraction"});
+  text(n, "model", p.model);
+  p.model = relative_to(base_dir, p.model);
+  if (const yaml::Node* d = n.find("defaults"); d && !d->is_null())
+    p.defaults = relative_to(base_dir, d->as_string());  // "" allowed: all-zero defaults
+  text(n, "trained_params", p.trained_params);
+  p.trained_params = relative_to(base_dir, p.trained_params);
+  integer(n, "width", p.width, 80, 1280);
+  integer(n, "picture_every", p.picture_every, 0, 100000);
+  milliseconds(n, "lockstep_quantum_ms", p.lockstep_quantum_ns, 1, 1000);
+  num(n, "max_age_s", p.farod.far_map.max_age_s, 0.1, 60);
+  integer(n, "epochs_per_frame", p.farod.epochs_per_frame, 1, 100);
+  double v = p.farod.classifier.learning_rate;
+  num(n, "learning_rate", v, 0.0, 1.0);
+  p.farod.classifier.learning_rate = static_cast<float>(v);
+  v = p.farod.classifier.weight_decay;
+  num(n, "weight_decay", v, 0.0, 100.0);
+  p.farod.classifier.weight_decay = static_cast<float>(v);
+  integer(n, "ring_per_class", p.farod.ring_per_class, 1, 100000);
+  num(n, "held_out_fraction", p.farod.held_out_fraction, 0.0, 0.99);
+  try {
+    validate(p.farod);
+  } catch (const std::exception& e) {
+    n.fail(e.what());
+  }
+}
+
 // One reader for both entry points, so that a file and the same text in memory give the same
 // config and the same errors.
-RobotConfig from_root(const yaml::Node& root, RobotConfig c = {}) {
+RobotConfig from_root(const yaml::Node& root, RobotConfig c = {},
+                      const std::string& base_dir = "") {
   if (root.is_null()) return c;
   if (!root.is_mapping()) root.fail("expected a mapping of sections");
   root.expect_keys(
@@ -158,8 +197,10 @@ RobotConfig from_root(const yaml::Node& root, RobotConfig c = {}) {
     milliseconds(*n, "supervisor_clear_ms", c.supervisor_clear_ns, 0, 60000);
   }
   if (const yaml::Node* n = root.find("nav")) {
-    n->expect_keys({"fastod_width", "disparity", "ground", "fastod", "plan", "map", "near"});
+    n->expect_keys(
+        {"fastod_width", "disparity", "ground", "fastod", "plan", "map", "near", "farod"});
     if (const yaml::Node* nr = n->find("near")) near_section(*nr, c.nav.near);
+    if (const yaml::Node* fr = n->find("farod")) farod_section(*fr, c.nav.farod, base_dir);
     if (const yaml::Node* m = n->find("map")) {
       m->expect_keys({"resolution_m", "clear_rate"});
       num(*m, "resolution_m", c.nav.global_map.resolution_m, 0.05, 2.0);
@@ -240,7 +281,7 @@ RobotConfig from_root(const yaml::Node& root, RobotConfig c = {}) {
 
 RobotConfig load_robot_config(const std::string& path) {
   if (path.empty()) return RobotConfig{};
-  return from_root(yaml::load_file(path));
+  return from_root(yaml::load_file(path), {}, std::filesystem::path(path).parent_path().string());
 }
 
 RobotConfig parse_robot_config(std::string_view text, const std::string& name) {
@@ -257,7 +298,8 @@ namespace nearfar::firmware {
 
 RobotConfig apply_robot_config_file(RobotConfig base, const std::string& path) {
   if (path.empty() || !std::filesystem::exists(path)) return base;
-  return from_root(yaml::load_file(path), std::move(base));
+  return from_root(yaml::load_file(path), std::move(base),
+                   std::filesystem::path(path).parent_path().string());
 }
 
 }  // namespace nearfar::firmware

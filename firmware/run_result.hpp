@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "firmware/farod_worker.hpp"
 #include "hal/sim/sim_robot.hpp"
 
 namespace nearfar::firmware {
@@ -29,6 +30,8 @@ struct RunResult {
   bool has_loop = false;            // the perception loop ran (--mode fast)
   bool reboot_requested = false;    // the shell's `reboot` ended it (exit code 3)
   LoopSummary loop;
+  bool has_farod = false;  // --mode far / far-trained
+  FarodSummary farod;
 };
 
 }  // namespace nearfar::firmware

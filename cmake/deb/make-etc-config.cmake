@@ -6,7 +6,8 @@
 # device is replugged or enumerated in another order, so the installed copy names the stable
 # links that systemd/60-nearfar.rules makes. Every replacement must match exactly once: if the
 # source file's devices: section is reworded, this fails instead of silently shipping the old
-# names.
+# names. FAR-OD's model paths, relative to the source tree's config, become the installed
+# models' absolute paths.
 cmake_minimum_required(VERSION 3.25)
 if(NOT IN OR NOT OUT)
   message(FATAL_ERROR "make-etc-config.cmake: pass -DIN=<nearfar.yaml> -DOUT=<output file>")
@@ -22,7 +23,11 @@ set(pairs
   "    right: /dev/video2"
   "    right: /dev/nearfar-camera-right  # ... or \"\" for one side-by-side device (both eyes in one frame)"
   "    path: /dev/ttyACM0"
-  "    path: /dev/nearfar-laser  # 60-nearfar.rules: the Hokuyo (15d1:0000), stable across replugs")
+  "    path: /dev/nearfar-laser  # 60-nearfar.rules: the Hokuyo (15d1:0000), stable across replugs"
+  "    model: ../../nav/farod/models/farod_net.onnx"
+  "    model: /usr/share/nearfar/models/farod_net.onnx"
+  "    defaults: ../../nav/farod/models/farod_defaults.yaml"
+  "    defaults: /usr/share/nearfar/models/farod_defaults.yaml")
 list(LENGTH pairs n)
 math(EXPR last "${n} - 1")
 foreach(i RANGE 0 ${last} 2)
@@ -36,8 +41,8 @@ foreach(i RANGE 0 ${last} 2)
   if(NOT count EQUAL 1)
     string(STRIP "${start}" shown)
     message(FATAL_ERROR "make-etc-config.cmake: ${IN}: expected exactly one line starting with "
-                        "'${shown}' (indented 4, under devices:), found ${count}; update the "
-                        "patterns in this file to the configuration's new wording")
+                        "'${shown}' (indented 4, under devices: or nav.farod:), found ${count}; "
+                        "update the patterns in this file to the configuration's new wording")
   endif()
   string(REGEX REPLACE "${pattern}" "\n${replacement}\n" text "${text}")
 endforeach()

@@ -86,6 +86,30 @@ nav:
     # course 1's bumpy track closed the way ahead and the robot dithered at the start.
     vfh: {window_radius_m: 3.0, robot_radius_m: 0.35, safety_m: 0.1, tau_low: 0.6, tau_high: 1.0,
           wide_valley_sectors: 16, mu_target: 5, mu_current: 2, mu_previous: 2, max_speed_mps: 1.0}
+  # FAR-OD, the long-range vision (--mode far / far-trained; firmware/farod_worker.hpp and the
+  # stages in nav/farod). Relative paths are relative to this file.
+  farod:
+    # The offline-trained feature network and the online classifier's defaults, both from
+    # tools/farod_train (nav/farod/models: the shipped model, trained on worlds other than the
+    # courses). defaults "" starts from all-zero parameters. tests/data/farod/good.onnx is a
+    # random-weight model of the same shape: the whole pipeline runs, but expect chance.
+    model: ../../nav/farod/models/farod_net.onnx
+    defaults: ../../nav/farod/models/farod_defaults.yaml
+    # --mode far-trained loads the warm-up drive's parameters from here (--farod-params FILE
+    # overrides); a missing or bad file stops the firmware at start. On the robot: the state
+    # directory the package creates (README.md, FAR-OD: the warm-up drive).
+    trained_params: /var/lib/nearfar/farod_params.yaml
+    width: 320                # FAR-OD sees the left image at 320x240
+    picture_every: 20         # FAR-OD frames between DIR/farod_SEED_NNN.png (0 = none)
+    # Lockstep: a result becomes visible after its compute time rounded up to this, so that a
+    # run repeats while each frame's compute stays within the same quantum.
+    lockstep_quantum_ms: 50
+    max_age_s: 3.0            # an older far map is dropped, not merged
+    epochs_per_frame: 1
+    learning_rate: 0.0001     # the paper's fixed rate
+    weight_decay: 0.01        # towards the defaults
+    ring_per_class: 300
+    held_out_fraction: 0.2    # of the labelled ground, held out for the error rate
 # The real robot's devices (--hal linux; --hal mixed uses the ids and units with emulated
 # devices). Mounts and limits come from the camera/laser/drive sections above.
 devices:

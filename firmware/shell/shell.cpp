@@ -253,7 +253,9 @@ std::string Shell::map(Session&, std::vector<std::string>&) {
 
 std::string Shell::farod(Session&, std::vector<std::string>&) {
   if (sv_.farod) return sv_.farod();
-  return "FAR-OD: not running (this build drives with FAST-OD only: modes fast, fused, laser)\n";
+  const OperatorView* v = view();
+  if (!v) return std::string("FAR-OD: ") + kNoView;
+  return farod_text(*v);
 }
 
 std::string Shell::param(Session& s, std::vector<std::string>& w) {

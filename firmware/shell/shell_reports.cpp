@@ -144,4 +144,30 @@ std::string sensors_text(const OperatorView& v, const std::string& driver_counte
   return out;
 }
 
+std::string farod_text(const OperatorView& v) {
+  const FarodView& f = v.farod;
+  if (!f.running)
+    return "FAR-OD: not running (mode " + std::string(mode_name(v.mode)) +
+           ": FAST-OD only; --mode far or far-trained runs it)\n";
+  const FarodStatus& s = f.status;
+  std::string out;
+  add(out, "FAR-OD (%s)%s: %llu frames at %.2f Hz, last compute %.0f ms\n",
+      std::string(to_string(f.mode)).c_str(), s.failed ? " FAILED" : "", ull(s.frames), s.hz,
+      s.last_ms);
+  add(out, "error rate (held-out windows): last %.1f%%, mean %.1f%%\n", 100.0 * s.error_rate,
+      100.0 * s.error_rate_mean);
+  add(out, "training ring: ground %d, obstacle %d, blocked %d of %d per class\n", s.ring[0],
+      s.ring[1], s.ring[2], s.ring_capacity);
+  if (f.far_age_ms < 0)
+    add(out, "far map: none yet\n");
+  else
+    add(out, "far map: %.0f ms old, %s\n", f.far_age_ms,
+        f.far_used ? "merged into the plan" : "too old: dropped");
+  add(out,
+      "frames: %llu offered, %llu overwritten before the worker took them; %llu with a "
+      "stale far map\n",
+      ull(f.offered), ull(f.overwritten), ull(f.stale_frames));
+  return out;
+}
+
 }  // namespace nearfar::firmware::shell

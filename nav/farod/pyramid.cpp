@@ -128,7 +128,7 @@ void DistancePyramid::build(const cv::Mat& left, const GroundPlane& g) {
       band.valid = band.row_in_leveled >= 0.0 && band.row_in_leveled <= cal_.height - 1.0;
     }
     if (!band.valid) {
-      band.image.setTo(cv::Scalar::all(0));
+      band.image = cv::Scalar::all(0);  // setTo(Scalar) allocates a temporary in OpenCV 4.6
       continue;
     }
     band.crop_top = band.row_in_leveled - 0.5 * p_.band_rows * band.pitch;

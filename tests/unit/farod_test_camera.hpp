@@ -2,6 +2,7 @@
 // The camera the FAR-OD tests project with: the simulator's rig at 320x240 (FAR-OD's input
 // size), 66 degrees wide, 1 m high, pitched 12 degrees down.
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross()
 #include <cmath>
 
 #include "nav/core/calibration.hpp"

@@ -27,5 +27,9 @@ int can_up_command(const Args& args);
 // hash-password: reads a password (twice, without echo, from a terminal; one line otherwise) and
 // prints its crypt(5) hash for shell.password_hash. 2 for a password too short or unprintable.
 int hash_password_command();
+// farod-extract LOGDIR OUTDIR [--every N] [--config FILE] [--width W]: one FAR-OD training shard
+// (tools/farod_train/README.md) from a recorded log, labelled by the firmware's stages. 0 ok, 2 a
+// log that is not one, has no frames or gives no label (the message names the file).
+int farod_extract_command(const std::string& log_dir, const std::string& out_dir, const Args& args);
 
 }  // namespace nearfar::tool

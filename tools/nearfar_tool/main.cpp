@@ -56,7 +56,13 @@ int main(int argc, char** argv) {
       "  not be configured; 2: bad configuration.\n"
       "       nearfar-tool hash-password\n"
       "  reads a password (twice, not echoed) and prints the crypt(5) hash for the config's\n"
-      "  shell.password_hash.\n";
+      "  shell.password_hash.\n"
+      "       nearfar-tool farod-extract LOGDIR OUTDIR [--every N] [--config FILE] [--width W]\n"
+      "  replays a log (nearfard --record), labels the FAR-OD pyramid windows of every Nth frame\n"
+      "  (default 2) by stereo as the firmware does, and writes the training shard\n"
+      "  OUTDIR/{windows,labels}.npy + meta.json for tools/farod_train. --config: the robot\n"
+      "  configuration whose stereo parameters to use (default: the built-in ones); --width:\n"
+      "  FAR-OD's image width (nav.farod.width, 320).\n";
   if (argc < 2 || std::string(argv[1]) == "--help") {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -70,6 +76,13 @@ int main(int argc, char** argv) {
     if (cmd == "hash-password") {
       if (argc != 2) throw std::invalid_argument("hash-password takes no arguments");
       return nearfar::tool::hash_password_command();
+    }
+    if (cmd == "farod-extract") {  // two positionals, then options
+      if (argc < 4 || std::string(argv[2]).rfind("--", 0) == 0 ||
+          std::string(argv[3]).rfind("--", 0) == 0)
+        throw std::invalid_argument("farod-extract takes LOGDIR OUTDIR before its options");
+      return nearfar::tool::farod_extract_command(argv[2], argv[3],
+                                                  nearfar::tool::Args(argc, argv, 4));
     }
     const nearfar::tool::Args args(argc, argv, 2);
     if (cmd == "stereo") return nearfar::tool::stereo_command(args);

@@ -1,0 +1,123 @@
+// FAR-OD in the firmware, through the nearfard binary in lockstep on course 1: --mode far runs
+// the worker and fills the summary's farod block and pictures; --save-params writes the
+// classifier's parameters, which --mode far-trained then loads, and refuses to start without.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "nearfard_runner.hpp"
+
+namespace fs = std::filesystem;
+using namespace nearfar_hil;
+
+namespace {
+
+// The text of the first run's "farod": {...} object (no nested braces but time_ms's).
+std::string farod_block(const std::string& js) {
+  const auto at = js.find("\"farod\": {");
+  if (at == std::string::npos) return "";
+  int depth = 0;
+  for (std::size_t i = at + 9; i < js.size(); ++i) {
+    if (js[i] == '{') ++depth;
+    if (js[i] == '}' && --depth == 0) return js.substr(at, i - at + 1);
+  }
+  return "";
+}
+
+// The entries of "error_rate": [...]: NaN for null (a frame without held-out windows).
+std::vector<double> error_rates(const std::string& block) {
+  std::vector<double> out;
+  const auto at = block.find("\"error_rate\": [");
+  if (at == std::string::npos) return out;
+  const auto end = block.find(']', at);
+  std::stringstream s(block.substr(at + 15, end - at - 15));
+  std::string item;
+  while (std::getline(s, item, ',')) {
+    if (item.find("null") != std::string::npos)
+      out.push_back(std::nan(""));
+    else
+      out.push_back(std::stod(item));
+  }
+  return out;
+}
+
+// The sanitiser config, copied elsewhere, with the random-weight test model (no defaults): the
+// sanitised build computes it fast enough for many FAR-OD frames in a short run, and these
+// tests are about the wiring, not about what the shipped model learns.
+fs::path farod_config(const fs::path& dir) {
+  const fs::path p = sanitiser_config(dir);
+  std::string cfg = slurp(p);
+  for (const auto& [key, value] :
+       {std::pair<std::string, std::string>{"    model: ",
+                                            NEARFAR_SOURCE_DIR "/tests/data/farod/good.onnx"},
+        {"    defaults: ", "\"\""}}) {
+    const auto at = cfg.find(key);
+    if (at == std::string::npos) continue;
+    const auto end = cfg.find('\n', at);
+    cfg.replace(at, end - at, key + value);
+  }
+  std::ofstream(p) << cfg;
+  return p;
+}
+
+}  // namespace
+
+TEST(FarodSim, FarModeFillsTheSummaryAndDrawsThePictures) {
+  const fs::path d = temp_dir("farod_far");
+  const fs::path params = d / "warmup.yaml";
+  const Result r = run("--mode far --max-time 8 --config " + farod_config(d).string() +
+                       " --save-params " + params.string() + " --out " + d.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("FAR-OD (far):"), std::string::npos) << r.output;
+  const std::string js = slurp(d / "summary.json");
+  EXPECT_NE(js.find("\"mode\": \"far\""), std::string::npos) << js;
+  const std::string f = farod_block(js);
+  ASSERT_FALSE(f.empty()) << js;
+  EXPECT_GT(json_number(f, "frames"), 0) << f;
+  EXPECT_GT(json_number(f, "hz"), 0) << f;
+  EXPECT_GT(json_number(f, "p99"), 0) << f;
+  EXPECT_GE(json_number(f, "p99"), json_number(f, "p50")) << f;
+  const std::vector<double> err = error_rates(f);
+  EXPECT_EQ(err.size(), static_cast<std::size_t>(json_number(f, "frames"))) << f;
+  int finite = 0;
+  for (const double e : err) {
+    if (std::isnan(e)) continue;  // null: nothing held out that frame
+    ++finite;
+    EXPECT_TRUE(std::isfinite(e) && e >= 0 && e <= 1) << f;
+  }
+  EXPECT_GT(finite, 0) << "no frame had held-out windows: " << f;
+  // The loop still never allocates with the worker beside it.
+  EXPECT_EQ(json_number(js, "loop_heap_allocations"), 0) << js;
+  const cv::Mat first = cv::imread((d / "farod_1_000.png").string());
+  ASSERT_FALSE(first.empty()) << "no FAR-OD picture in " << d;
+  EXPECT_EQ(first.cols, 3 * 320);  // input, stereo labels, map
+  EXPECT_FALSE(cv::imread((d / "farod_error.png").string()).empty());
+  EXPECT_TRUE(fs::exists(params)) << r.output;
+
+  // Mode 3 from those parameters.
+  const fs::path d3 = temp_dir("farod_trained");
+  const Result t = run("--mode far-trained --max-time 3 --farod-params " + params.string() +
+                       " --config " + farod_config(d3).string() + " --out " + d3.string());
+  ASSERT_EQ(t.exit_code, 0) << t.output;
+  EXPECT_NE(t.output.find("FAR-OD parameters loaded from " + params.string()), std::string::npos)
+      << t.output;
+}
+
+TEST(FarodSim, FarTrainedRefusesToStartWithoutParameters) {
+  const fs::path d = temp_dir("farod_noparams");
+  const Result r =
+      run("--mode far-trained --max-time 2 --farod-params " + (d / "none.yaml").string() +
+          " --config " + farod_config(d).string() + " --out " + d.string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("none.yaml"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("far-trained"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(d / "summary.json"));
+}
