@@ -15,7 +15,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -159,14 +158,18 @@ Npy read_npy(const std::string& path) {
   return n;
 }
 
+// The integer after "KEY": (no std::regex: GCC 12's <regex> trips -Wmaybe-uninitialized in the
+// sanitised -O1 build).
 long meta_number(const std::string& meta, const std::string& key) {
-  std::smatch m;
-  const std::regex re("\"" + key + "\": (-?[0-9]+)");
-  if (!std::regex_search(meta, m, re)) {
+  const std::string tag = "\"" + key + "\": ";
+  const std::size_t at = meta.find(tag);
+  if (at == std::string::npos) {
     ADD_FAILURE() << "no " << key << " in " << meta;
     return -1;
   }
-  return std::stol(m[1]);
+  const std::size_t begin = at + tag.size();
+  const std::size_t end = meta.find_first_not_of("-0123456789", begin);
+  return std::stol(meta.substr(begin, end == std::string::npos ? std::string::npos : end - begin));
 }
 
 TEST_F(FarOdExtract, ShardHasTheTrainersShapesAndEveryClassOfTheScene) {
