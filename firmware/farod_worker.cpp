@@ -34,18 +34,6 @@ double quantile_ms(std::vector<std::int64_t> v, double q) {
 
 }  // namespace
 
-std::string_view to_string(FarodMode m) {
-  switch (m) {
-    case FarodMode::off:
-      return "off";
-    case FarodMode::untrained:
-      return "far";
-    case FarodMode::trained:
-      return "far-trained";
-  }
-  return "?";
-}
-
 FarOdWeights load_farod_weights(const std::string& path) {
   if (path.empty()) throw std::invalid_argument("FAR-OD parameters: no file given");
   if (!std::filesystem::exists(path))

@@ -32,6 +32,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -51,6 +52,18 @@ namespace nearfar::firmware {
 
 // The paper's three modes: (1) --mode fast, (2) --mode far, (3) --mode far-trained.
 enum class FarodMode : std::uint8_t { off, untrained, trained };
+// Inline: the shell's reports name the mode without linking the worker (tests/fuzz's shell).
+constexpr std::string_view to_string(FarodMode m) {
+  switch (m) {
+    case FarodMode::off:
+      return "off";
+    case FarodMode::untrained:
+      return "far";
+    case FarodMode::trained:
+      return "far-trained";
+  }
+  return "?";
+}
 
 struct FarodSummary;
 
@@ -231,7 +244,5 @@ class FarodWorker {
   bool stopped_ = false, started_ = false;
   FarodSummary summary_;
 };
-
-std::string_view to_string(FarodMode m);
 
 }  // namespace nearfar::firmware
