@@ -97,6 +97,7 @@ FarodWorker::FarodWorker(const FarodConfig& cfg, const StereoCalibration& camera
   if (cfg.lockstep_quantum_ns <= 0)
     throw std::invalid_argument("nav.farod.lockstep_quantum_ms: must be > 0");
   if (cfg.picture_every < 0) throw std::invalid_argument("nav.farod.picture_every: must be >= 0");
+  if (cfg.min_period_ns < 0) throw std::invalid_argument("nav.farod.min_period_ms: must be >= 0");
   cal_ = Rectifier(camera, cfg.width).calibration();
   cloud_scale_ = static_cast<double>(cal_.width) / cloud_width;
   if (cfg.model.empty()) throw std::invalid_argument("nav.farod.model: no model file configured");
@@ -124,6 +125,7 @@ FarodWorker::FarodWorker(const FarodConfig& cfg, const StereoCalibration& camera
   // An hour at 3 Hz: the summary's per-frame lists never reallocate in a normal run.
   times_ns_.reserve(10000);
   errors_.reserve(10000);
+  held_out_.reserve(10000);
   summary_.mode = cfg.mode;
   FarodStatus st;
   st.ring_capacity = cfg.farod.ring_per_class;
@@ -154,6 +156,11 @@ std::int64_t FarodWorker::worker_cpu_ns() const {
 
 void FarodWorker::offer(const hal::StereoFrame& frame, const PointCloud& cloud,
                         const GroundPlane& g, const Pose2& pose) {
+  // An eighth of slack: a camera's period need not divide min_period (15 Hz: 3 frames are
+  // 199.99 ms), and a frame a few ms early should not wait a whole extra period.
+  const std::int64_t since = frame.left_stamp_ns - last_offered_stamp_ns_;
+  if (offered_ > 0 && since < cfg_.min_period_ns - cfg_.min_period_ns / 8) return;
+  last_offered_stamp_ns_ = frame.left_stamp_ns;
   FarodInput& b = in_.write_buffer();
   frame.left.copyTo(b.left);  // same size and type as prepared: no allocation
   b.cloud = cloud;            // within the reserved capacity: no allocation
@@ -275,6 +282,7 @@ void FarodWorker::process(const FarodInput& in) {
   times_ns_.push_back(r.compute_ns);
   const float err = r.stats.error_rate;
   errors_.push_back(err);
+  held_out_.push_back(r.stats.held_out);
   if (std::isfinite(err)) {
     error_sum_ += err;
     ++error_n_;
@@ -358,6 +366,7 @@ void FarodWorker::stop() {
   const double span = static_cast<double>(last_stamp_ - first_stamp_) * 1e-9;
   s.hz = worker_taken_ > 1 && span > 0 ? static_cast<double>(worker_taken_ - 1) / span : 0.0;
   s.error_rate = errors_;
+  s.held_out = held_out_;
   s.time_p50_ms = quantile_ms(times_ns_, 0.5);
   s.time_p99_ms = quantile_ms(times_ns_, 0.99);
   s.pictures = pictures_written_.load();

@@ -83,6 +83,12 @@ struct FarodConfig {
   int width = 320;             // the left image FAR-OD sees (the pyramid's calibration)
   int picture_every = 20;      // FAR-OD frames between DIR/farod_SEED_NNN.png (0 = none)
   std::int64_t lockstep_quantum_ns = 50'000'000;
+  // FAR-OD takes a frame at most this often (by the frames' stamps; 0 = every frame). 200 ms,
+  // 5 Hz: the far map then changes every 0.26 m at 1.3 m/s, far finer than its 0.9 m windows,
+  // and FAR-OD takes ~20% of a core, not all the idle time a 15 Hz camera would give it (the
+  // paper's ran at 0.5-1 Hz). Each frame then also brings the robot to new ground, so that
+  // frames (the error rate's x axis, the paper's Fig. 8) are comparable to the paper's.
+  std::int64_t min_period_ns = 200'000'000;
   FarOdParams farod;
   // Per run.
   std::string pictures_dir;
@@ -157,6 +163,7 @@ struct FarodSummary {
   std::uint64_t results_taken = 0, far_maps_dropped = 0;  // loop side: too old to merge
   double hz = 0;
   std::vector<double> error_rate;  // per FAR-OD frame (NaN where nothing was held out)
+  std::vector<int> held_out;       // per FAR-OD frame: the windows error_rate is measured on
   double time_p50_ms = 0, time_p99_ms = 0;
   std::uint64_t pictures = 0;
   std::string params_loaded, params_saved, failure;
@@ -181,7 +188,8 @@ class FarodWorker {
   void stop();
 
   // ---- loop side: no heap allocation, no lock, never blocks (sync: see the file comment).
-  // Copies the frame's inputs into the input buffer (overwriting one not handed over).
+  // Copies the frame's inputs into the input buffer (overwriting one not handed over), unless
+  // it comes sooner than min_period_ns after the last frame taken in (then it is skipped).
   void offer(const hal::StereoFrame& frame, const PointCloud& cloud, const GroundPlane& g,
              const Pose2& pose);
   // After the loop's cycle on the offered frame: hands it to the worker (real time: at once;
@@ -215,6 +223,7 @@ class FarodWorker {
   // Loop -> worker.
   hal::LatestSlot<FarodInput> in_;
   std::uint64_t offered_ = 0, filled_seq_ = 0, published_seq_ = 0;
+  std::int64_t last_offered_stamp_ns_ = 0;
   bool pending_ = false;  // a filled input not yet published (lockstep)
   // Lockstep handshake: go_ counts handoffs, done_ the worker's finished frames.
   std::atomic<std::uint64_t> go_{0}, done_{0};
@@ -234,6 +243,7 @@ class FarodWorker {
   std::uint64_t worker_taken_ = 0, last_taken_seq_ = 0;
   std::vector<std::int64_t> times_ns_;
   std::vector<double> errors_;
+  std::vector<int> held_out_;
   double error_sum_ = 0;
   int error_n_ = 0;
   std::int64_t first_stamp_ = 0, last_stamp_ = 0;

@@ -10,37 +10,37 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "firmware/farod_pictures.hpp"
+#include "firmware/json_text.hpp"
 #include "hal/sim/overview.hpp"
 
 namespace nearfar::firmware {
 namespace {
 
-std::string json_string(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') o += '\\';
-    if (static_cast<unsigned char>(c) < 0x20) {
-      char b[8];
-      std::snprintf(b, sizeof b, "\\u%04x", c);
-      o += b;
-      continue;
-    }
-    o += c;
+// The issue's figure of merit: the held-out error over FAR-OD frames 10-50 (the paper's
+// Fig. 8 window once learning has settled), the windows of those frames pooled: wrong / held
+// out. A frame holds out only a few windows here (stereo labels ~30 windows a frame at
+// 320x240, a fifth of their ground held out), so one frame's rate is 0, 1/3 or 1 by chance;
+// pooling weighs each window once. NaN when none of those frames held any out.
+struct Error1050 {
+  double pooled = std::nan("");
+  double frame_mean = std::nan("");  // the plain mean of the per-frame rates, for comparison
+  long windows = 0;
+};
+Error1050 error_10_50(const FarodSummary& f) {
+  Error1050 e;
+  double wrong = 0, sum = 0;
+  int frames = 0;
+  for (std::size_t i = 10; i <= 50 && i < f.error_rate.size(); ++i) {
+    if (!std::isfinite(f.error_rate[i])) continue;
+    const int n = i < f.held_out.size() ? f.held_out[i] : 0;
+    wrong += f.error_rate[i] * n;
+    e.windows += n;
+    sum += f.error_rate[i];
+    ++frames;
   }
-  return o + "\"";
-}
-
-// The issue's figure of merit: the mean held-out error over FAR-OD frames 10-50 (the paper's
-// Fig. 8 window once learning has settled); NaN when none of those frames had held-out windows.
-double error_10_50(const FarodSummary& f) {
-  double sum = 0;
-  int n = 0;
-  for (std::size_t i = 10; i <= 50 && i < f.error_rate.size(); ++i)
-    if (std::isfinite(f.error_rate[i])) {
-      sum += f.error_rate[i];
-      ++n;
-    }
-  return n ? sum / n : std::nan("");
+  if (e.windows > 0) e.pooled = wrong / static_cast<double>(e.windows);
+  if (frames > 0) e.frame_mean = sum / frames;
+  return e;
 }
 
 // JSON has no NaN: a frame without held-out windows is null.
@@ -52,18 +52,22 @@ std::string json_number(double v) {
 }
 
 void farod_json(std::ostringstream& js, const FarodSummary& f) {
-  js << ", \"farod\": {\"mode\": " << json_string(std::string(to_string(f.mode)))
+  js << ", \"farod\": {\"mode\": " << json_quoted(std::string(to_string(f.mode)))
      << ", \"frames\": " << f.frames << ", \"hz\": " << f.hz << ", \"error_rate\": [";
   for (std::size_t k = 0; k < f.error_rate.size(); ++k)
     js << (k ? ", " : "") << json_number(f.error_rate[k]);
-  js << "], \"error_rate_mean_10_50\": " << json_number(error_10_50(f))
-     << ", \"time_ms\": {\"p50\": " << f.time_p50_ms << ", \"p99\": " << f.time_p99_ms
-     << "}, \"frames_offered\": " << f.offered << ", \"frames_overwritten\": " << f.overwritten
-     << ", \"results_taken\": " << f.results_taken
+  js << "], \"held_out\": [";
+  for (std::size_t k = 0; k < f.held_out.size(); ++k) js << (k ? ", " : "") << f.held_out[k];
+  const Error1050 e = error_10_50(f);
+  js << "], \"error_rate_mean_10_50\": " << json_number(e.pooled)
+     << ", \"error_rate_frame_mean_10_50\": " << json_number(e.frame_mean)
+     << ", \"held_out_10_50\": " << e.windows << ", \"time_ms\": {\"p50\": " << f.time_p50_ms
+     << ", \"p99\": " << f.time_p99_ms << "}, \"frames_offered\": " << f.offered
+     << ", \"frames_overwritten\": " << f.overwritten << ", \"results_taken\": " << f.results_taken
      << ", \"stale_far_map_frames\": " << f.far_maps_dropped << ", \"pictures\": " << f.pictures
-     << ", \"params_loaded\": " << json_string(f.params_loaded)
-     << ", \"params_saved\": " << json_string(f.params_saved)
-     << ", \"failure\": " << json_string(f.failure) << "}";
+     << ", \"params_loaded\": " << json_quoted(f.params_loaded)
+     << ", \"params_saved\": " << json_quoted(f.params_saved)
+     << ", \"failure\": " << json_quoted(f.failure) << "}";
 }
 
 double run_time(const RunResult& r) {
@@ -134,12 +138,14 @@ void print_report(const Options& o, const std::string& world_file,
     for (const std::string& e : r.events) std::printf("  seed %llu: %s\n", seed, e.c_str());
     if (r.has_farod) {
       const FarodSummary& fs = r.farod;
+      const Error1050 e = error_10_50(fs);
       std::printf(
-          "  seed %llu: FAR-OD (%s): %llu frames at %.2f Hz, error rate frames 10-50 %.1f%%, "
-          "compute p50 %.0f p99 %.0f ms; %llu of %llu frames overwritten, %llu frames with a "
+          "  seed %llu: FAR-OD (%s): %llu frames at %.2f Hz, error rate frames 10-50 %.1f%% of %ld "
+          "held-out windows (per-frame mean %.1f%%), compute p50 %.0f p99 %.0f ms; %llu of %llu "
+          "frames overwritten, %llu frames with a "
           "stale far map\n",
           seed, std::string(to_string(fs.mode)).c_str(), static_cast<unsigned long long>(fs.frames),
-          fs.hz, 100.0 * error_10_50(fs), fs.time_p50_ms, fs.time_p99_ms,
+          fs.hz, 100.0 * e.pooled, e.windows, 100.0 * e.frame_mean, fs.time_p50_ms, fs.time_p99_ms,
           static_cast<unsigned long long>(fs.overwritten),
           static_cast<unsigned long long>(fs.offered),
           static_cast<unsigned long long>(fs.far_maps_dropped));
@@ -162,8 +168,8 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
   std::filesystem::create_directories(o.out);
   const std::string path = o.out + "/summary.json";
   std::ostringstream js;
-  js << "{\"world\": " << json_string(o.world) << ", \"mode\": "
-     << json_string(!runs.empty() && runs[0].has_loop ? o.mode : std::string("route"))
+  js << "{\"world\": " << json_quoted(o.world) << ", \"mode\": "
+     << json_quoted(!runs.empty() && runs[0].has_loop ? o.mode : std::string("route"))
      << ", \"realtime\": " << (o.realtime ? "true" : "false") << ", \"runs\": [";
   std::vector<std::pair<std::string, double>> sum;
   for (std::size_t i = 0; i < runs.size(); ++i) {
@@ -183,17 +189,17 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
          << ", \"stale_pose_stops\": " << L.stale_pose
          << ", \"stale_laser_stops\": " << L.stale_laser
          << ", \"supervisor_trips\": " << L.supervisor_trips
-         << ", \"loop_sched_policy\": " << json_string(L.sched_policy)
+         << ", \"loop_sched_policy\": " << json_quoted(L.sched_policy)
          << ", \"loop_heap_allocations\": " << L.heap_allocations << ", \"stage_p99_ms\": {";
       for (std::size_t k = 0; k < L.stage_p99_ms.size(); ++k)
-        js << (k ? ", " : "") << json_string(L.stage_p99_ms[k].first) << ": "
+        js << (k ? ", " : "") << json_quoted(L.stage_p99_ms[k].first) << ": "
            << L.stage_p99_ms[k].second;
       js << "}";
     }
     if (r.has_farod) farod_json(js, r.farod);
-    js << ", \"end_reason\": " << json_string(r.end_reason) << ", \"events\": [";
+    js << ", \"end_reason\": " << json_quoted(r.end_reason) << ", \"events\": [";
     for (std::size_t k = 0; k < r.events.size(); ++k)
-      js << (k ? ", " : "") << json_string(r.events[k]);
+      js << (k ? ", " : "") << json_quoted(r.events[k]);
     js << "]}";
     const auto f = figures(r);
     if (sum.empty()) sum.assign(f.size(), {"", 0.0});
@@ -222,7 +228,7 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
   const double n = static_cast<double>(runs.size());
   js << "], \"mean\": {";
   for (std::size_t k = 0; k < sum.size(); ++k)
-    js << (k ? ", " : "") << json_string(sum[k].first) << ": " << sum[k].second / n;
+    js << (k ? ", " : "") << json_quoted(sum[k].first) << ": " << sum[k].second / n;
   if (!runs.empty() && runs[0].has_loop) {
     double p50 = 0, p99 = 0, mx = 0;
     for (const RunResult& r : runs) {

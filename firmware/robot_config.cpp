@@ -81,7 +81,8 @@ std::string relative_to(const std::string& base_dir, const std::string& path) {
 void farod_section(const yaml::Node& n, FarodConfig& p, const std::string& base_dir) {
   n.expect_keys({"model", "defaults", "trained_params", "width", "picture_every",
                  "lockstep_quantum_ms", "max_age_s", "epochs_per_frame", "learning_rate",
-                 "weight_decay", "ring_per_class", "held_out_fraction"});
+                 "weight_decay", "ring_per_class", "held_out_fraction", "window_stride",
+                 "max_band_width", "min_period_ms"});
   text(n, "model", p.model);
   p.model = relative_to(base_dir, p.model);
   if (const yaml::Node* d = n.find("defaults"); d && !d->is_null())
@@ -91,6 +92,7 @@ void farod_section(const yaml::Node& n, FarodConfig& p, const std::string& base_
   integer(n, "width", p.width, 80, 1280);
   integer(n, "picture_every", p.picture_every, 0, 100000);
   milliseconds(n, "lockstep_quantum_ms", p.lockstep_quantum_ns, 1, 1000);
+  milliseconds(n, "min_period_ms", p.min_period_ns, 0, 10000);
   num(n, "max_age_s", p.farod.far_map.max_age_s, 0.1, 60);
   integer(n, "epochs_per_frame", p.farod.epochs_per_frame, 1, 100);
   double v = p.farod.classifier.learning_rate;
@@ -101,6 +103,8 @@ void farod_section(const yaml::Node& n, FarodConfig& p, const std::string& base_
   p.farod.classifier.weight_decay = static_cast<float>(v);
   integer(n, "ring_per_class", p.farod.ring_per_class, 1, 100000);
   num(n, "held_out_fraction", p.farod.held_out_fraction, 0.0, 0.99);
+  integer(n, "window_stride", p.farod.pyramid.window_stride, 1, 20);
+  integer(n, "max_band_width", p.farod.pyramid.max_band_width, 0, 4096);
   try {
     validate(p.farod);
   } catch (const std::exception& e) {

@@ -104,12 +104,20 @@ nav:
     # Lockstep: a result becomes visible after its compute time rounded up to this, so that a
     # run repeats while each frame's compute stays within the same quantum.
     lockstep_quantum_ms: 50
+    # FAR-OD takes a frame at most every this often (0 = every frame): 5 Hz, ~20% of a core;
+    # the far map changes every 0.26 m at full speed (firmware/farod_worker.hpp).
+    min_period_ms: 200
     max_age_s: 3.0            # an older far map is dropped, not merged
     epochs_per_frame: 1
     learning_rate: 0.0001     # the paper's fixed rate
     weight_decay: 0.01        # towards the defaults
     ring_per_class: 300
     held_out_fraction: 0.2    # of the labelled ground, held out for the error rate
+    # The window count sets FAR-OD's cost (~0.1 ms of CPU per window, nav/farod/farod.hpp):
+    # windows 10 band px (0.9 m) apart, half overlapping, in bands at most 400 band px (36 m)
+    # wide: ~360 windows, ~37 ms a frame. 5 and 0 (no cap) are ~870 windows, ~80 ms.
+    window_stride: 10
+    max_band_width: 400
 # The real robot's devices (--hal linux; --hal mixed uses the ids and units with emulated
 # devices). Mounts and limits come from the camera/laser/drive sections above.
 devices:

@@ -60,6 +60,20 @@ const std::vector<Entry>& table() {
        [](const RobotConfig& c) { return ms(c.nav.near.laser_max_age_ns); }},
       {{"nav.near.vfh.max_speed_mps", "number", "fused/laser: VFH+ top speed"},
        [](const RobotConfig& c) { return number(c.nav.near.vfh.max_speed_mps); }},
+      {{"nav.farod.trained_params", "text", "far-trained: the warm-up drive's parameters"},
+       [](const RobotConfig& c) { return c.nav.farod.trained_params; }},
+      {{"nav.farod.learning_rate", "number", "FAR-OD's online SGD rate (paper: 1e-4)"},
+       [](const RobotConfig& c) { return number(c.nav.farod.farod.classifier.learning_rate); }},
+      {{"nav.farod.weight_decay", "number", "FAR-OD's pull towards its default parameters"},
+       [](const RobotConfig& c) { return number(c.nav.farod.farod.classifier.weight_decay); }},
+      {{"nav.farod.max_age_s", "number", "an older far map is dropped, not merged"},
+       [](const RobotConfig& c) { return number(c.nav.farod.farod.far_map.max_age_s); }},
+      {{"nav.farod.window_stride", "integer", "FAR-OD band px between windows (sets its cost)"},
+       [](const RobotConfig& c) {
+         return std::to_string(c.nav.farod.farod.pyramid.window_stride);
+       }},
+      {{"nav.farod.picture_every", "integer", "FAR-OD frames between Fig. 7 pictures (0: none)"},
+       [](const RobotConfig& c) { return std::to_string(c.nav.farod.picture_every); }},
       {{"devices.camera.fps", "integer", "camera frame rate"},
        [](const RobotConfig& c) { return std::to_string(c.devices.camera.fps); }},
       {{"devices.camera.calibration", "text", "stereo calibration file"},
@@ -80,16 +94,6 @@ const Entry* entry(std::string_view name) {
   for (const Entry& e : table())
     if (e.info.name == name) return &e;
   return nullptr;
-}
-
-// A YAML double-quoted scalar: the value stays one scalar whatever it contains.
-std::string yaml_quoted(std::string_view v) {
-  std::string out = "\"";
-  for (const char c : v) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out + "\"";
 }
 
 // Dotted names to nested YAML ("a.b: 1", "a.c: 2" -> "a:\n  b: 1\n  c: 2\n").
@@ -118,7 +122,7 @@ void flatten(const yaml::Node& n, const std::string& prefix,
     // Numbers stay plain scalars; text (and keys this build does not know) stays quoted.
     const Entry* e = entry(prefix);
     if (n.is_scalar())
-      out[prefix] = e && e->info.type != "text" ? n.scalar() : yaml_quoted(n.scalar());
+      out[prefix] = e && e->info.type != "text" ? n.scalar() : yaml::quoted(n.scalar());
     return;
   }
   for (const auto& [k, v] : n.entries()) flatten(v, prefix.empty() ? k : prefix + "." + k, out);
@@ -156,7 +160,7 @@ ParamResult ParamStore::set(std::string_view name, std::string_view value) {
   if (!e) return {false, "unknown parameter '" + std::string(name) + "' (param list shows them)"};
   std::string scalar;
   if (e->info.type == "text") {
-    scalar = yaml_quoted(value);
+    scalar = yaml::quoted(value);
   } else {
     double v = 0;
     if (!parse_double(value, v))

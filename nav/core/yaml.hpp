@@ -99,4 +99,8 @@ Node parse(std::string_view text, const std::string& file);
 // Reads and parses a file; a missing or unreadable file throws Error naming it (line 0).
 Node load_file(const std::string& path);
 
+// `s` as a double-quoted scalar that parse() reads back as `s`, whatever it holds (": ", "#",
+// "true", a number, quotes, newlines, NUL): for writers of files this reader reads.
+std::string quoted(std::string_view s);
+
 }  // namespace nearfar::yaml

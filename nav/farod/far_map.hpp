@@ -43,7 +43,7 @@ struct FarMapParams {
   // little: the global map keeps what the far map said while it was fresh (A* plans in it).
   double max_age_s = 3.0;
   // A window's ground footprint, as a multiple of the tiling one: one window stride across
-  // (window_stride * band_height_m / band_rows = 0.45 m with the pyramid's defaults) and one
+  // (window_stride * band_height_m / band_rows = 0.9 m with FarOdParams' stride 10) and one
   // band step deep (from the geometric midpoint with the band below to the one above, a factor
   // band_ratio^(1/2) each way: 17.9-21.3 m around a 19.5 m foot). 1 tiles the windows with no
   // gap: writing only the foot cell would leave rings of 0.1 m in 3-6 m of nothing, through

@@ -30,11 +30,11 @@
 // &hal::thread_cpu_ns, as the navigator measures its stage_ns with hal::wall_ns; without one
 // every stage time is 0.
 //
-// Cost (tests/bench/bench_farod.cpp, -O2, one OpenCV thread, course 1 frames): with a model of
-// tools/farod_train's architecture ~88 ms of CPU per frame for the default pyramid's ~870
-// windows, ~97% of it in the features (dnn's forward, ~0.1 ms per window); the rest ~3 ms
-// (pyramid ~4.5 ms wall, labels ~0.7, training ~0.3, classification ~0.1, map ~0.3). The
-// window count is the knob: window_stride 10 halves it (~41 ms CPU).
+// Cost (tests/bench/bench_farod.cpp, -O2, one OpenCV thread, course 1 frames, the shipped
+// model): ~0.1 ms of CPU per window in the features (dnn's forward, ~97% of a frame), the rest
+// ~3 ms (pyramid ~4.5 ms wall, labels ~0.7, training ~0.3, classification ~0.1, map ~0.3). The
+// window count is the knob: ~360 windows with FarOdParams' pyramid (~37 ms), ~870 with the
+// pyramid's defaults (~80 ms).
 //
 // Not thread-safe: one FarOd per worker thread, and the accessors read the last step()'s
 // results, so read them on that thread between steps (copy what another thread needs).
@@ -62,7 +62,15 @@
 namespace nearfar {
 
 struct FarOdParams {
-  PyramidParams pyramid;  // for a 320x240 left image (the calibration's size)
+  // For a 320x240 left image (the calibration's size). The features are ~97% of a frame's cost
+  // and scale with the window count; with the pyramid's defaults (windows 5 band px apart, 3/4
+  // overlapping, bands as wide as the image) a frame takes ~80 ms of one core, over the 50 ms
+  // goal (tests/bench/bench_farod.cpp). So: windows 10 band px (0.9 m) apart, half overlapping
+  // (a location is still seen by two windows across, and again by the next frames), and bands
+  // at most 400 band px (36 m of ground) wide, which only trims the sides of the bands past
+  // ~28 m (a 66 deg camera sees 1.3 m across per metre of depth), ahead of the robot where
+  // the far map matters. nav.farod.window_stride / max_band_width set them.
+  PyramidParams pyramid{.window_stride = 10, .max_band_width = 400};
   StereoLabelParams labels;
   // Odometry frame. The root is moved to the robot (and forgets, which the 20 s half-life
   // would soon do anyway) when the robot is more than a quarter of side_m from its centre.

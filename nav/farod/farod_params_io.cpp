@@ -23,34 +23,6 @@ bool plain_key(const std::string& k) {
   return true;
 }
 
-// Always double-quoted, so that no value (a command line with ": " or "#", "true", a number)
-// changes meaning when read back.
-std::string quoted(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out + "\"";
-}
-
 [[noreturn]] void refuse(const std::string& name, const std::string& what) {
   throw std::runtime_error("FAR-OD parameters " + name + ": " + what);
 }
@@ -137,7 +109,7 @@ std::string format_farod_params(const FarOdParamsFile& f) {
       "# FAR-OD online classifier parameters, written by nearfar (nav/farod/farod_params_io).\n"
       "# Class c's logit is weights.c[0:240] . features + weights.c[240]; p = softmax(logits).\n";
   s += "format: " + std::string(kFarOdParamsFormat) + "\n";
-  s += "model_sha256: " + quoted(f.model_sha256) + "\n";
+  s += "model_sha256: " + yaml::quoted(f.model_sha256) + "\n";
   s += "features: " + std::to_string(kFarOdFeatures) + "\n";
   s += "classes: [ground, obstacle, blocked]\n";
   s += "weights:\n";
@@ -155,7 +127,7 @@ std::string format_farod_params(const FarOdParamsFile& f) {
     if (!plain_key(k))
       throw std::invalid_argument("format_farod_params: provenance key '" + k +
                                   "' must be letters, digits and '_'");
-    s += "  " + k + ": " + quoted(v) + "\n";
+    s += "  " + k + ": " + yaml::quoted(v) + "\n";
   }
   return s;
 }

@@ -8,9 +8,8 @@
 // reports x_bare_bm, the ratio: this machine is shared and noisy, so the ratio is the figure to
 // compare between runs and machines. BM_FarOdStages reports each stage's share (ms counters).
 //
-// The feature net: $NEARFAR_FAROD_MODEL if set (e.g. a tools/farod_train model.onnx), else
-// tests/data/farod/good.onnx, a miniature of the trainer's architecture (4 channels, not
-// 16-32-64), whose forward is much cheaper than a real model's: real_model says which ran.
+// The feature net: the shipped model (nav/farod/models/farod_net.onnx, what the firmware runs),
+// or $NEARFAR_FAROD_MODEL if set (e.g. a model tools/farod_train just wrote).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -45,7 +44,7 @@ struct Frames {
 
 std::string model_path() {
   const char* env = std::getenv("NEARFAR_FAROD_MODEL");
-  return env && *env ? env : std::string(NEARFAR_SOURCE_DIR) + "/tests/data/farod/good.onnx";
+  return env && *env ? env : std::string(NEARFAR_SOURCE_DIR) + "/nav/farod/models/farod_net.onnx";
 }
 
 // Every 2 m along the route, heading along it.
@@ -133,20 +132,20 @@ void frame_bench(benchmark::State& state, const PyramidParams& pp) {
   state.counters["x_bare_bm"] = per / f.bare_bm_s;
   state.counters["windows"] = windows / it;
   state.counters["labelled"] = labelled / it;
-  state.counters["real_model"] = std::getenv("NEARFAR_FAROD_MODEL") ? 1 : 0;
   for (int s = 0; s < kFarOdStages; ++s)
     state.counters[std::string(stage_name(static_cast<FarOdStage>(s))) + "_ms"] =
         stage_s[s] / it * 1e3;
   cv::setNumThreads(-1);
 }
 
-// The paper's pyramid (24 bands, stride 5 band px): the figure.
+// What the firmware runs (FarOdParams' pyramid: 24 bands, windows 10 band px apart, bands at
+// most 400 band px wide): the figure.
 void BM_FarOdFrame(benchmark::State& state) {
-  frame_bench(state, PyramidParams{});
+  frame_bench(state, FarOdParams{}.pyramid);
 }
 
-// Where the time goes with fewer windows: the stride (band px between windows) and a cap on
-// band width (band px), the pyramid's two knobs for the window count.
+// The pyramid's two knobs for the window count, the stride (band px between windows) and a
+// cap on band width (band px): {5, 0} is the pyramid's defaults (the paper's denser tiling).
 void BM_FarOdFrameWindows(benchmark::State& state) {
   PyramidParams pp;
   pp.window_stride = static_cast<int>(state.range(0));
@@ -156,9 +155,9 @@ void BM_FarOdFrameWindows(benchmark::State& state) {
 
 BENCHMARK(BM_FarOdFrame)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FarOdFrameWindows)
-    ->Args({10, 0})
+    ->Args({5, 0})
     ->Args({5, 400})
-    ->Args({10, 400})
+    ->Args({10, 0})
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace

@@ -129,35 +129,6 @@ void check_node(const Node& n, int lines, int depth, int& probes) {
   }
 }
 
-void quote(std::string_view s, std::string& out) {
-  out += '"';
-  for (char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\0':
-        out += "\\0";
-        break;
-      default:
-        out += c;
-    }
-  }
-  out += '"';
-}
-
 // A tag read in block context may hold flow indicators, which end a tag in flow context: such a
 // document cannot be written as flow YAML, so it is not round-tripped.
 bool flow_writable(const Node& n) {
@@ -178,7 +149,7 @@ void write_flow(const Node& n, std::string& out) {
       out += "~";
       break;
     case Kind::scalar:
-      quote(n.scalar(), out);
+      out += nearfar::yaml::quoted(n.scalar());
       break;
     case Kind::sequence:
       out += '[';
@@ -191,7 +162,7 @@ void write_flow(const Node& n, std::string& out) {
     case Kind::mapping:
       out += '{';
       for (const auto& [key, value] : n.entries()) {
-        quote(key, out);
+        out += nearfar::yaml::quoted(key);
         out += ": ";
         write_flow(value, out);
         out += ", ";

@@ -32,13 +32,15 @@ std::string farod_block(const std::string& js) {
   return "";
 }
 
-// The entries of "error_rate": [...]: NaN for null (a frame without held-out windows).
-std::vector<double> error_rates(const std::string& block) {
+// The entries of the array "key": [...]: NaN for null (in "error_rate", a frame without
+// held-out windows).
+std::vector<double> numbers(const std::string& block, const std::string& key) {
   std::vector<double> out;
-  const auto at = block.find("\"error_rate\": [");
+  const std::string head = "\"" + key + "\": [";
+  const auto at = block.find(head);
   if (at == std::string::npos) return out;
   const auto end = block.find(']', at);
-  std::stringstream s(block.substr(at + 15, end - at - 15));
+  std::stringstream s(block.substr(at + head.size(), end - at - head.size()));
   std::string item;
   while (std::getline(s, item, ',')) {
     if (item.find("null") != std::string::npos)
@@ -85,15 +87,30 @@ TEST(FarodSim, FarModeFillsTheSummaryAndDrawsThePictures) {
   EXPECT_GT(json_number(f, "hz"), 0) << f;
   EXPECT_GT(json_number(f, "p99"), 0) << f;
   EXPECT_GE(json_number(f, "p99"), json_number(f, "p50")) << f;
-  const std::vector<double> err = error_rates(f);
+  // At most one frame per nav.farod.min_period_ms (200 ms) of the 15 Hz camera's.
+  EXPECT_LE(json_number(f, "hz"), 5.01) << f;
+  const std::vector<double> err = numbers(f, "error_rate");
+  const std::vector<double> held = numbers(f, "held_out");
   EXPECT_EQ(err.size(), static_cast<std::size_t>(json_number(f, "frames"))) << f;
+  ASSERT_EQ(held.size(), err.size()) << f;
   int finite = 0;
-  for (const double e : err) {
-    if (std::isnan(e)) continue;  // null: nothing held out that frame
+  double wrong = 0, windows = 0;
+  for (std::size_t i = 0; i < err.size(); ++i) {
+    EXPECT_EQ(std::isnan(err[i]), held[i] == 0) << "frame " << i << ": " << f;
+    if (std::isnan(err[i])) continue;  // null: nothing held out that frame
     ++finite;
-    EXPECT_TRUE(std::isfinite(e) && e >= 0 && e <= 1) << f;
+    EXPECT_TRUE(std::isfinite(err[i]) && err[i] >= 0 && err[i] <= 1) << f;
+    if (i >= 10 && i <= 50) {
+      wrong += err[i] * held[i];
+      windows += held[i];
+    }
   }
   EXPECT_GT(finite, 0) << "no frame had held-out windows: " << f;
+  // The figure of merit pools frames 10-50's held-out windows.
+  EXPECT_EQ(json_number(f, "held_out_10_50"), windows) << f;
+  if (windows > 0) {
+    EXPECT_NEAR(json_number(f, "error_rate_mean_10_50"), wrong / windows, 1e-6) << f;
+  }
   // The loop still never allocates with the worker beside it.
   EXPECT_EQ(json_number(js, "loop_heap_allocations"), 0) << js;
   const cv::Mat first = cv::imread((d / "farod_1_000.png").string());

@@ -169,9 +169,12 @@ const Drive& drive() {
 // (online_classifier.hpp: the rate goes with 1 / scale^2): their rms is ~0.34 and they vary
 // across windows by ~0.03 per dimension, so the class difference is a small, ill-conditioned
 // direction. A dozen frames are a short drive, too: 50x the rate and 40 epochs a frame learn
-// in it what a trained net's features would let the paper's settings learn.
+// in it what a trained net's features would let the paper's settings learn. The pyramid's
+// denser default tiling (windows 3/4 overlapping, not FarOdParams' cheaper half) gives those
+// frames twice the labels.
 FarOdParams learning_params() {
   FarOdParams p;
+  p.pyramid = PyramidParams{};
   p.classifier.learning_rate = 5e-3f;
   p.epochs_per_frame = 40;
   return p;

@@ -48,6 +48,7 @@ FarodConfig config() {
   c.mode = FarodMode::untrained;
   c.model = std::string(NEARFAR_SOURCE_DIR) + "/tests/data/farod/good.onnx";
   c.picture_every = 0;
+  c.min_period_ns = 0;  // the tests offer frames tens of ms apart and count every one
   return c;
 }
 
@@ -95,6 +96,30 @@ TEST(FarodWorker, ANewFrameOverwritesAnUntakenOneAndIsCounted) {
   EXPECT_EQ(w.summary().frames, 1u);
   EXPECT_EQ(w.summary().offered, 5u);
   EXPECT_EQ(w.summary().overwritten, 4u);
+}
+
+TEST(FarodWorker, TakesAFrameAtMostEveryMinPeriodByTheFramesStamps) {
+  FarodConfig c = config();
+  c.min_period_ns = 200 * kMs;
+  FarodWorker w(c, camera(), VehicleMapParams{}, 160, 1000);
+  Rig rig;
+  // A 15 Hz camera for a second: three frames are 199.99 ms, within the period's slack, so
+  // every third frame is taken (0, 200, ... 1000 ms), not every fourth.
+  constexpr std::int64_t kPeriod = 1'000'000'000 / 15;
+  std::vector<std::uint64_t> seqs;
+  for (int i = 0; i <= 15; ++i) {
+    rig.offer(w, i * kPeriod);
+    seqs.push_back(w.offered());
+  }
+  EXPECT_EQ(w.offered(), 6u);
+  EXPECT_EQ(seqs[0], 1u);
+  EXPECT_EQ(seqs[2], 1u) << "133 ms after the first: skipped";
+  EXPECT_EQ(seqs[3], 2u) << "199.99 ms after the first: taken";
+  EXPECT_EQ(seqs[14], 5u);
+  w.stop();
+
+  c.min_period_ns = -1;
+  EXPECT_THROW(FarodWorker(c, camera(), VehicleMapParams{}, 160, 1000), std::invalid_argument);
 }
 
 TEST(FarodWorker, TheLoopSideDoesNotWaitForAStalledWorker) {

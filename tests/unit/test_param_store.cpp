@@ -146,10 +146,17 @@ TEST(ParamStore, SaveWritesTheOverlayAtomicallyAndTheReaderReproducesIt) {
   const std::string path = tmp.sub("params.yaml");
   ParamStore p(RobotConfig{}, path);
   const std::vector<std::pair<std::string, std::string>> sets = {
-      {"loop.budget_ms", "240"},         {"loop.pose_max_age_ms", "420"},
-      {"nav.plan.max_speed_mps", "0.8"}, {"nav.fastod.range_m", "7.5"},
-      {"nav.fastod_width", "200"},       {"nav.near.vfh.max_speed_mps", "0.6"},
-      {"devices.camera.fps", "10"},      {"shell.max_jog_s", "3"},
+      {"loop.budget_ms", "240"},
+      {"loop.pose_max_age_ms", "420"},
+      {"nav.plan.max_speed_mps", "0.8"},
+      {"nav.fastod.range_m", "7.5"},
+      {"nav.fastod_width", "200"},
+      {"nav.near.vfh.max_speed_mps", "0.6"},
+      {"devices.camera.fps", "10"},
+      {"shell.max_jog_s", "3"},
+      {"nav.farod.learning_rate", "0.0002"},
+      {"nav.farod.window_stride", "5"},
+      {"nav.farod.trained_params", "/var/lib/nearfar/p 2.yaml"},
   };
   for (const auto& [name, value] : sets) {
     const ParamResult r = p.set(name, value);
@@ -173,6 +180,9 @@ TEST(ParamStore, SaveWritesTheOverlayAtomicallyAndTheReaderReproducesIt) {
   EXPECT_EQ(back.loop.budget_ns, p.config().loop.budget_ns);
   EXPECT_EQ(back.nav.fastod_width, p.config().nav.fastod_width);
   EXPECT_EQ(back.shell.max_jog_ns, p.config().shell.max_jog_ns);
+  EXPECT_EQ(back.nav.farod.farod.pyramid.window_stride, 5);
+  EXPECT_FLOAT_EQ(back.nav.farod.farod.classifier.learning_rate, 2e-4f);
+  EXPECT_EQ(back.nav.farod.trained_params, "/var/lib/nearfar/p 2.yaml");
   // Keys not set keep the base config's values.
   EXPECT_EQ(back.loop.camera_max_age_ns, RobotConfig{}.loop.camera_max_age_ns);
 }

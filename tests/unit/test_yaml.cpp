@@ -482,14 +482,7 @@ TEST(YamlFile, LoadFile) {
 // give back the same tree: a round trip through text other than the original.
 void emit(const Node& n, int indent, std::string& out) {
   const std::string pad(static_cast<std::size_t>(indent), ' ');
-  auto scalar = [](const std::string& s) {
-    std::string q = "\"";
-    for (char c : s) {
-      if (c == '"' || c == '\\') q += '\\';
-      q += c == '\n' ? std::string("\\n") : std::string(1, c);
-    }
-    return q + "\"";
-  };
+  auto scalar = [](const std::string& s) { return nearfar::yaml::quoted(s); };
   auto inline_value = [&](const Node& v) {
     std::string t = v.tag().empty() ? "" : v.tag() + " ";
     if (v.is_null()) return t + "~";
@@ -707,6 +700,21 @@ TEST(YamlFuzz, GarbageNeverCrashes) {
     }
     parse_or_error(s);
   }
+}
+
+TEST(Yaml, QuotedReadsBackAsTheSameTextWhateverItHolds) {
+  // Qualified: a std::string argument would find std::quoted by ADL.
+  namespace yaml = nearfar::yaml;
+  const std::string cases[] = {
+      "",           "plain",       "a: b # c",          "true",       "1e3",
+      "say \"hi\"", "back\\slash", "two\nlines\tand\r", "- [x, {y}]", std::string("nul\0byte", 8)};
+  for (const std::string& v : cases) {
+    const std::string doc = "k: " + yaml::quoted(v) + "\n";
+    const Node n = nearfar::yaml::parse(doc, "t.yaml");
+    ASSERT_NE(n.find("k"), nullptr) << doc;
+    EXPECT_EQ(n.find("k")->as_string(), v) << doc;
+  }
+  EXPECT_EQ(yaml::quoted("a\"b"), "\"a\\\"b\"");
 }
 
 }  // namespace

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "firmware/json_text.hpp"
 #include "firmware/robot_config.hpp"
 #include "hal/replay/replay_robot.hpp"
 #include "nav/farod/label_quadtree.hpp"
@@ -43,23 +44,6 @@ namespace fs = std::filesystem;
 // The loop's poll period (firmware/config: loop.poll_ms): the replay clock advances in these
 // steps, so every frame is taken with the newest pose the loop would have had with it.
 constexpr std::int64_t kPollNs = 5'000'000;
-
-std::string json_string(const std::string& s) {
-  std::string o = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      o += '\\';
-      o += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      o += buf;
-    } else {
-      o += c;
-    }
-  }
-  return o + "\"";
-}
 
 // Written under a temporary name and renamed: the trainer never sees a half-written shard file.
 void write_file(const fs::path& path, const std::string& head, const std::uint8_t* data,
@@ -240,9 +224,9 @@ int farod_extract_command(const std::string& log_dir, const std::string& out_dir
   long long seed;
   parse_description(robot->header().description, world, seed);
   std::ostringstream m;
-  m << "{\n  \"world\": " << json_string(world) << ",\n  \"seed\": " << seed
-    << ",\n  \"frames\": " << t.frames << ",\n  \"source\": " << json_string(log_dir)
-    << ",\n  \"description\": " << json_string(robot->header().description)
+  m << "{\n  \"world\": " << firmware::json_quoted(world) << ",\n  \"seed\": " << seed
+    << ",\n  \"frames\": " << t.frames << ",\n  \"source\": " << firmware::json_quoted(log_dir)
+    << ",\n  \"description\": " << firmware::json_quoted(robot->header().description)
     << ",\n  \"frames_in_log\": " << t.frames_in_log << ",\n  \"every\": " << every
     << ",\n  \"frames_with_ground\": " << t.ground_valid
     << ",\n  \"frames_without_pose\": " << t.no_pose
@@ -250,9 +234,9 @@ int farod_extract_command(const std::string& log_dir, const std::string& out_dir
     << ",\n  \"windows_per_class\": {\"ground\": " << t.per_class[0]
     << ", \"obstacle\": " << t.per_class[1] << ", \"blocked\": " << t.per_class[2]
     << "},\n  \"image\": [" << cal.width << ", " << cal.height << "], \"farod_image\": ["
-    << fc.width << ", " << fc.height << "], \"cloud_width\": " << sc.width
-    << ",\n  \"config\": " << json_string(config_path.empty() ? "(defaults)" : config_path)
-    << ",\n  \"log\": " << json_string(info.detail)
+    << fc.width << ", " << fc.height << "], \"cloud_width\": " << sc.width << ",\n  \"config\": "
+    << firmware::json_quoted(config_path.empty() ? "(defaults)" : config_path)
+    << ",\n  \"log\": " << firmware::json_quoted(info.detail)
     << ",\n  \"log_truncated\": " << (info.truncated ? "true" : "false")
     << ",\n  \"labels\": \"nav/farod: StereoLabeler label + accumulate + lookup, FarOdParams "
        "defaults\"\n}\n";

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "drivers/hokuyo/scip_codec.hpp"
+#include "firmware/json_text.hpp"
 #include "tools/nearfar_tool/commands.hpp"
 
 namespace nearfar::tool {
@@ -17,32 +18,16 @@ namespace {
 
 namespace scip = nearfar::drivers::scip;
 
-std::string quoted(std::string_view s) {
-  std::string out = "\"";
-  for (char c : s) {
-    const auto u = static_cast<unsigned char>(c);
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (u < 0x20 || u >= 0x7F) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", u);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
-
 class Json {
  public:
-  Json& str(const char* key, std::string_view v) { return raw(key, quoted(v)); }
+  Json& str(const char* key, std::string_view v) {
+    return raw(key, firmware::json_quoted(v, true));
+  }
   Json& num(const char* key, long long v) { return raw(key, std::to_string(v)); }
   Json& boolean(const char* key, bool v) { return raw(key, v ? "true" : "false"); }
   Json& raw(const char* key, const std::string& v) {
     s_ += s_.empty() ? "{" : ", ";
-    s_ += quoted(key) + ": " + v;
+    s_ += firmware::json_quoted(key) + ": " + v;
     return *this;
   }
   std::string done() const { return s_ + "}"; }
