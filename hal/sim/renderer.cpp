@@ -106,10 +106,15 @@ CameraPose StereoRenderer::camera_pose(const Pose2& robot) const {
 void StereoRenderer::render(const Pose2& robot, cv::Mat& left, cv::Mat& right, cv::Mat* depth_mm,
                             float gain_left, float gain_right, float noise_sigma,
                             std::uint64_t noise_seed) {
-  CameraPose cam = camera_pose(robot);
+  const CameraPose cam = camera_pose(robot);
   render_view(cam, left, depth_mm, gain_left, noise_sigma, noise_seed);
+  render_view(right_of(cam), right, nullptr, gain_right, noise_sigma, right_noise_seed(noise_seed));
+}
+
+CameraPose StereoRenderer::right_of(const CameraPose& left) const {
+  CameraPose cam = left;
   cam.origin = cam.origin + cam.x * static_cast<float>(calib_.baseline_m);
-  render_view(cam, right, nullptr, gain_right, noise_sigma, noise_seed ^ 0x5bd1e995ull);
+  return cam;
 }
 
 void StereoRenderer::bin_primitives(const CameraPose& cam) {

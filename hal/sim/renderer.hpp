@@ -52,6 +52,13 @@ class StereoRenderer {
   void render(const Pose2& robot, cv::Mat& left, cv::Mat& right, cv::Mat* depth_mm, float gain_left,
               float gain_right, float noise_sigma, std::uint64_t noise_seed);
 
+  // The right view's pose and noise seed, given the left's: what render() uses, for a caller
+  // that renders the two views on two renderers (hal/sim/eye_thread.hpp).
+  CameraPose right_of(const CameraPose& left) const;
+  static std::uint64_t right_noise_seed(std::uint64_t noise_seed) {
+    return noise_seed ^ 0x5bd1e995ull;
+  }
+
   // One view from an explicit camera pose (tests, the right view).
   void render_view(const CameraPose& cam, cv::Mat& bgr, cv::Mat* depth_mm, float gain,
                    float noise_sigma, std::uint64_t noise_seed);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <deque>
 
+#include "hal/sim/eye_thread.hpp"
 #include "hal/sim/sim_devices.hpp"
 #include "hal/sim/wire_laser.hpp"
 
@@ -99,6 +100,7 @@ class Impl final : public SimRobot {
     scan_period_ns_ = to_ns(p.laser.revolution_s);
     odo_period_ns_ = to_ns(1.0 / p.odometry_hz);
     pose_period_ns_ = to_ns(1.0 / p.pose_hz);
+    if (p.realtime) right_eye_ = std::make_unique<EyeThread>(world_, p.camera);
     if (p.wire.laser) wire_laser_ = std::make_unique<WireLaser>(p.laser);
     if (p.wire.drive) wire_drive_ = std::make_unique<WireDrive>(p.wire.drive_params);
   }
@@ -352,9 +354,18 @@ class Impl final : public SimRobot {
     const float noise = static_cast<float>(params_.camera.noise_sigma + 25.0 * f.noise);
     hal::StereoFrame& fr = shared_.frames.write_buffer();
     const std::uint64_t noise_seed = mix(params_.seed, 1000 + frame_index_);
-    renderer_.render(pose_, fr.left, fr.right, tap_ ? &depth_ : nullptr, static_cast<float>(gain_),
-                     static_cast<float>(gain_ * (1.0 + params_.camera.gain_mismatch)), noise,
-                     noise_seed);
+    const auto gain_left = static_cast<float>(gain_);
+    const auto gain_right = static_cast<float>(gain_ * (1.0 + params_.camera.gain_mismatch));
+    if (right_eye_) {  // real time: the two views at once (hal/sim/eye_thread.hpp)
+      const CameraPose cam = renderer_.camera_pose(pose_);
+      right_eye_->start(renderer_.right_of(cam), fr.right, gain_right, noise,
+                        StereoRenderer::right_noise_seed(noise_seed));
+      renderer_.render_view(cam, fr.left, tap_ ? &depth_ : nullptr, gain_left, noise, noise_seed);
+      right_eye_->wait();
+    } else {
+      renderer_.render(pose_, fr.left, fr.right, tap_ ? &depth_ : nullptr, gain_left, gain_right,
+                       noise, noise_seed);
+    }
     fr.left_stamp_ns = fr.right_stamp_ns = t_;
     fr.seq = ++frame_index_;
     if (tap_) tap_(frame_index_ - 1, fr.left, fr.right, depth_);
@@ -406,6 +417,7 @@ class Impl final : public SimRobot {
     std::function<void(std::int64_t)> task;
   };
   std::vector<Periodic> periodic_;
+  std::unique_ptr<EyeThread> right_eye_;  // real time only
   std::unique_ptr<WireLaser> wire_laser_;
   std::unique_ptr<WireDrive> wire_drive_;
   mutable std::mutex truth_mutex_;

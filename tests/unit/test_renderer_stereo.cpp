@@ -5,6 +5,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "hal/sim/eye_thread.hpp"
 #include "hal/sim/renderer.hpp"
 #include "sim_test_world.hpp"
 
@@ -100,4 +101,31 @@ TEST(RendererStereo, SameSeedSameImageDifferentSeedDifferentNoise) {
   EXPECT_EQ(cv::norm(l1, l2, cv::NORM_L1), 0.0);
   EXPECT_EQ(cv::norm(r1, r2, cv::NORM_L1), 0.0);
   EXPECT_GT(cv::norm(l1, l3, cv::NORM_L1), 0.0);
+}
+
+// hal/sim/eye_thread.hpp: the real-time simulator renders the right view on its own thread and
+// renderer; the pair must be the one render() makes, frame after frame.
+TEST(RendererStereo, TheRightViewOnItsOwnThreadIsTheSameImage) {
+  const World w = worlds_for_tests::textured_field();
+  CameraParams cp;
+  cp.width = 160;
+  cp.height = 120;
+  StereoRenderer one(w, cp), left_only(w, cp);
+  EyeThread eye(w, cp);
+  for (int k = 0; k < 3; ++k) {
+    Pose2 pose = w.start;
+    pose.x += 0.7 * k;
+    pose.yaw += 0.1 * k;
+    const std::uint64_t seed = 100 + static_cast<std::uint64_t>(k);
+    cv::Mat l1, r1, l2, r2;
+    one.render(pose, l1, r1, nullptr, 1.f, 1.1f, 2.f, seed);
+    const CameraPose cam = left_only.camera_pose(pose);
+    eye.start(left_only.right_of(cam), r2, 1.1f, 2.f, StereoRenderer::right_noise_seed(seed));
+    left_only.render_view(cam, l2, nullptr, 1.f, 2.f, seed);
+    eye.wait();
+    EXPECT_EQ(cv::norm(l1, l2, cv::NORM_L1), 0.0) << "frame " << k;
+    ASSERT_EQ(r2.size(), r1.size());
+    EXPECT_EQ(cv::norm(r1, r2, cv::NORM_L1), 0.0) << "frame " << k;
+    EXPECT_GT(cv::norm(l1, r1, cv::NORM_L1), 0.0) << "two different views";
+  }
 }
