@@ -142,8 +142,7 @@ void print_report(const Options& o, const std::string& world_file,
       std::printf(
           "  seed %llu: FAR-OD (%s): %llu frames at %.2f Hz, error rate frames 10-50 %.1f%% of %ld "
           "held-out windows (per-frame mean %.1f%%), compute p50 %.0f p99 %.0f ms; %llu of %llu "
-          "frames overwritten, %llu frames with a "
-          "stale far map\n",
+          "frames overwritten, %llu frames with a stale far map\n",
           seed, std::string(to_string(fs.mode)).c_str(), static_cast<unsigned long long>(fs.frames),
           fs.hz, 100.0 * e.pooled, e.windows, 100.0 * e.frame_mean, fs.time_p50_ms, fs.time_p99_ms,
           static_cast<unsigned long long>(fs.overwritten),
