@@ -34,6 +34,20 @@ double quantile_ms(std::vector<std::int64_t> v, double q) {
 
 }  // namespace
 
+long confusion_total(const FarOdConfusion& m) {
+  long n = 0;
+  for (const auto& row : m)
+    for (int v : row) n += v;
+  return n;
+}
+
+double pooled_error(const FarOdConfusion& m) {
+  const long n = confusion_total(m);
+  long right = 0;
+  for (std::size_t l = 0; l < m.size(); ++l) right += m[l][l];
+  return n > 0 ? static_cast<double>(n - right) / static_cast<double>(n) : std::nan("");
+}
+
 FarOdWeights load_farod_weights(const std::string& path) {
   if (path.empty()) throw std::invalid_argument("FAR-OD parameters: no file given");
   if (!std::filesystem::exists(path))
@@ -142,6 +156,8 @@ void FarodWorker::start(bool lockstep) {
   lockstep_ = lockstep;
   thread_ = std::thread([this] { run(); });
   pthread_getcpuclockid(thread_.native_handle(), &worker_clock_);
+  // The loop starts when the worker has warmed its heap (FarOd::warm_up), not before.
+  while (!warmed_.load(std::memory_order_acquire)) nap(1'000'000);
   if (!cfg_.pictures_dir.empty()) {
     std::filesystem::create_directories(cfg_.pictures_dir);
     pictures_thread_ = std::thread([this] { pictures_loop(); });
@@ -232,7 +248,14 @@ FarodStatus FarodWorker::status() const {
 
 void FarodWorker::run() {
   rt::apply_thread_spec("farod");
+  try {
+    farod_->warm_up();
+  } catch (const std::exception& e) {
+    fail(std::string("warm-up: ") + e.what());
+  }
+  warmed_.store(true, std::memory_order_release);
   std::uint64_t seen_go = 0;
+  if (failed_.load(std::memory_order_relaxed)) return;
   while (!stop_.load(std::memory_order_relaxed)) {
     if (lockstep_) {
       const std::uint64_t g = go_.load(std::memory_order_acquire);
@@ -252,15 +275,19 @@ void FarodWorker::run() {
     try {
       process(in_.read_buffer());
     } catch (const std::exception& e) {
-      failure_ = e.what();
-      FarodStatus st = status();
-      st.failed = true;
-      status_.store(st);
-      failed_.store(true, std::memory_order_release);
+      fail(e.what());
       break;
     }
     if (lockstep_) done_.store(seen_go, std::memory_order_release);
   }
+}
+
+void FarodWorker::fail(const std::string& what) {
+  failure_ = what;
+  FarodStatus st = status();
+  st.failed = true;
+  status_.store(st);
+  failed_.store(true, std::memory_order_release);
 }
 
 void FarodWorker::process(const FarodInput& in) {
@@ -283,10 +310,13 @@ void FarodWorker::process(const FarodInput& in) {
   const float err = r.stats.error_rate;
   errors_.push_back(err);
   held_out_.push_back(r.stats.held_out);
-  if (std::isfinite(err)) {
-    error_sum_ += err;
-    ++error_n_;
-  }
+  const std::size_t frame = worker_taken_ - 1;
+  const bool in_10_50 = frame >= kFarodErrorFirst && frame <= kFarodErrorLast;
+  for (std::size_t l = 0; l < confusion_.size(); ++l)
+    for (std::size_t c = 0; c < confusion_[l].size(); ++c) {
+      confusion_[l][c] += r.stats.held_confusion[l][c];
+      if (in_10_50) confusion_10_50_[l][c] += r.stats.held_confusion[l][c];
+    }
   if (worker_taken_ == 1) first_stamp_ = in.stamp_ns;
   last_stamp_ = in.stamp_ns;
   if (!cfg_.pictures_dir.empty() && cfg_.picture_every > 0 &&
@@ -321,7 +351,8 @@ void FarodWorker::process(const FarodInput& in) {
   const double span = static_cast<double>(last_stamp_ - first_stamp_) * 1e-9;
   st.hz = worker_taken_ > 1 && span > 0 ? static_cast<double>(worker_taken_ - 1) / span : 0.0;
   st.error_rate = err;
-  st.error_rate_mean = error_n_ > 0 ? static_cast<float>(error_sum_ / error_n_) : NAN;
+  st.error_rate_mean = static_cast<float>(pooled_error(confusion_));
+  st.confusion = confusion_;
   for (int c = 0; c < kFarOdClasses; ++c)
     st.ring[static_cast<std::size_t>(c)] = farod_->ring().size(static_cast<FarOdLabel>(c));
   st.ring_capacity = cfg_.farod.ring_per_class;
@@ -367,6 +398,8 @@ void FarodWorker::stop() {
   s.hz = worker_taken_ > 1 && span > 0 ? static_cast<double>(worker_taken_ - 1) / span : 0.0;
   s.error_rate = errors_;
   s.held_out = held_out_;
+  s.confusion = confusion_;
+  s.confusion_10_50 = confusion_10_50_;
   s.time_p50_ms = quantile_ms(times_ns_, 0.5);
   s.time_p99_ms = quantile_ms(times_ns_, 0.99);
   s.pictures = pictures_written_.load();

@@ -112,10 +112,13 @@ void check_farod_files(const FarodConfig& cfg);
 
 // What the worker hands the loop, small and trivially copyable (a Seqlock's payload).
 struct FarodStatus {
-  std::uint64_t frames = 0;               // frames FAR-OD processed
-  double hz = 0;                          // on the clock's timeline (frame stamps)
-  float error_rate = 0;                   // the last frame's held-out error (NaN: nothing held out)
-  float error_rate_mean = 0;              // over the frames so far that had held-out windows
+  std::uint64_t frames = 0;  // frames FAR-OD processed
+  double hz = 0;             // on the clock's timeline (frame stamps)
+  float error_rate = 0;      // the last frame's held-out error (NaN: nothing held out)
+  // Every held-out window so far pooled, wrong / held out (NaN before the first): each window
+  // weighs once, so frames that hold out one window do not outweigh those that hold out ten.
+  float error_rate_mean = 0;
+  FarOdConfusion confusion{};  // those windows, [label][prediction] (FarOdStats::held_confusion)
   std::array<int, kFarOdClasses> ring{};  // samples per class in the training ring
   int ring_capacity = 0;                  // per class
   double last_ms = 0;                     // the last frame's compute time
@@ -157,6 +160,14 @@ struct FarodSnapshot {
   float error_rate = 0;
 };
 
+// The FAR-OD frames (0-based) whose error rate the report pools as "10-50": once learning has
+// settled, as the paper's Fig. 8 is read, inclusive.
+inline constexpr std::size_t kFarodErrorFirst = 10, kFarodErrorLast = 50;
+
+// The windows a confusion holds, and the fraction of them off its diagonal (NaN for none).
+long confusion_total(const FarOdConfusion& m);
+double pooled_error(const FarOdConfusion& m);
+
 struct FarodSummary {
   FarodMode mode = FarodMode::off;
   std::uint64_t frames = 0, offered = 0, overwritten = 0;
@@ -164,6 +175,9 @@ struct FarodSummary {
   double hz = 0;
   std::vector<double> error_rate;  // per FAR-OD frame (NaN where nothing was held out)
   std::vector<int> held_out;       // per FAR-OD frame: the windows error_rate is measured on
+  // The held-out windows pooled, [label][prediction]: of every frame, and of frames
+  // kFarodErrorFirst..kFarodErrorLast (the Done-means window of the paper's Fig. 8).
+  FarOdConfusion confusion{}, confusion_10_50{};
   double time_p50_ms = 0, time_p99_ms = 0;
   std::uint64_t pictures = 0;
   std::string params_loaded, params_saved, failure;
@@ -209,6 +223,7 @@ class FarodWorker {
  private:
   void run();
   void process(const FarodInput& in);
+  void fail(const std::string& what);  // the worker's: records it, stops taking frames
   void pictures_loop();
   void draw_snapshot(const FarodSnapshot& s);
   void publish_go(std::int64_t now_ns);
@@ -244,11 +259,10 @@ class FarodWorker {
   std::vector<std::int64_t> times_ns_;
   std::vector<double> errors_;
   std::vector<int> held_out_;
-  double error_sum_ = 0;
-  int error_n_ = 0;
+  FarOdConfusion confusion_{}, confusion_10_50_{};
   std::int64_t first_stamp_ = 0, last_stamp_ = 0;
   std::string failure_;
-  std::atomic<bool> stop_{false}, failed_{false};
+  std::atomic<bool> stop_{false}, failed_{false}, warmed_{false};
   std::atomic<std::uint64_t> pictures_written_{0};
   std::thread thread_, pictures_thread_;
   bool stopped_ = false, started_ = false;

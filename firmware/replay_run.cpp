@@ -29,6 +29,11 @@ ReplayOutcome replay_log(const Options& options, const RobotConfig& config) {
                    rb->clock(), nav, sup, nullptr);
   loop.run([&] { return rb->finished(); });
   ReplayOutcome o;
+  if (FarodWorker* far = nav.far()) {
+    far->stop();  // idempotent; the loop has stopped it
+    o.has_farod = true;
+    o.farod = far->summary();
+  }
   o.truncated = rb->info().truncated;
   o.detail = rb->info().detail;
   const std::vector<hal::WheelCommand> rec = rb->recorded_commands();
@@ -58,6 +63,21 @@ int replay_main(const Options& options, const RobotConfig& config) {
               o.recorded, o.identical);
   if (!o.first_difference.empty())
     std::printf("replay: first difference at %s\n", o.first_difference.c_str());
+  if (o.has_farod) {
+    const FarodSummary& f = o.farod;
+    const FarOdConfusion& c = f.confusion_10_50;
+    std::printf(
+        "replay: FAR-OD %llu frames; held-out error frames %zu-%zu %.1f%% of %ld windows, whole "
+        "drive %.1f%% of %ld\n",
+        static_cast<unsigned long long>(f.frames), kFarodErrorFirst, kFarodErrorLast,
+        100.0 * pooled_error(c), confusion_total(c), 100.0 * pooled_error(f.confusion),
+        confusion_total(f.confusion));
+    std::printf(
+        "replay: FAR-OD frames %zu-%zu, label as ground/obstacle/blocked: ground %d/%d/%d, "
+        "obstacle %d/%d/%d, blocked %d/%d/%d\n",
+        kFarodErrorFirst, kFarodErrorLast, c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2],
+        c[2][0], c[2][1], c[2][2]);
+  }
   return o.identical == o.recorded && o.commands >= o.recorded ? 0 : 1;
 }
 

@@ -18,9 +18,9 @@ namespace {
 
 // The figure of merit: the held-out error over FAR-OD frames 10-50 (the paper's
 // Fig. 8 window once learning has settled), the windows of those frames pooled: wrong / held
-// out. A frame holds out only a few windows here (stereo labels ~30 windows a frame at
-// 320x240, a fifth of their ground held out), so one frame's rate is 0, 1/3 or 1 by chance;
-// pooling weighs each window once. NaN when none of those frames held any out.
+// out (the worker's confusion of those frames). A frame holds out only a few windows here
+// (a fifth of its labelled windows, by 2 m square), so one frame's rate is 0, 1/3 or 1 by
+// chance; pooling weighs each window once. NaN when none of those frames held any out.
 struct Error1050 {
   double pooled = std::nan("");
   double frame_mean = std::nan("");  // the plain mean of the per-frame rates, for comparison
@@ -28,19 +28,30 @@ struct Error1050 {
 };
 Error1050 error_10_50(const FarodSummary& f) {
   Error1050 e;
-  double wrong = 0, sum = 0;
+  e.pooled = pooled_error(f.confusion_10_50);
+  e.windows = confusion_total(f.confusion_10_50);
+  double sum = 0;
   int frames = 0;
-  for (std::size_t i = 10; i <= 50 && i < f.error_rate.size(); ++i) {
+  for (std::size_t i = kFarodErrorFirst; i <= kFarodErrorLast && i < f.error_rate.size(); ++i) {
     if (!std::isfinite(f.error_rate[i])) continue;
-    const int n = i < f.held_out.size() ? f.held_out[i] : 0;
-    wrong += f.error_rate[i] * n;
-    e.windows += n;
     sum += f.error_rate[i];
     ++frames;
   }
-  if (e.windows > 0) e.pooled = wrong / static_cast<double>(e.windows);
   if (frames > 0) e.frame_mean = sum / frames;
   return e;
+}
+
+// [[ground as ground, as obstacle, as blocked], [obstacle as ...], [blocked as ...]].
+std::string confusion_json(const FarOdConfusion& m) {
+  std::ostringstream o;
+  o << "[";
+  for (std::size_t l = 0; l < m.size(); ++l) {
+    o << (l ? ", [" : "[");
+    for (std::size_t c = 0; c < m[l].size(); ++c) o << (c ? ", " : "") << m[l][c];
+    o << "]";
+  }
+  o << "]";
+  return o.str();
 }
 
 // JSON has no NaN: a frame without held-out windows is null.
@@ -61,9 +72,12 @@ void farod_json(std::ostringstream& js, const FarodSummary& f) {
   const Error1050 e = error_10_50(f);
   js << "], \"error_rate_mean_10_50\": " << json_number(e.pooled)
      << ", \"error_rate_frame_mean_10_50\": " << json_number(e.frame_mean)
-     << ", \"held_out_10_50\": " << e.windows << ", \"time_ms\": {\"p50\": " << f.time_p50_ms
-     << ", \"p99\": " << f.time_p99_ms << "}, \"frames_offered\": " << f.offered
-     << ", \"frames_overwritten\": " << f.overwritten << ", \"results_taken\": " << f.results_taken
+     << ", \"held_out_10_50\": " << e.windows
+     << ", \"confusion_10_50\": " << confusion_json(f.confusion_10_50)
+     << ", \"confusion\": " << confusion_json(f.confusion)
+     << ", \"time_ms\": {\"p50\": " << f.time_p50_ms << ", \"p99\": " << f.time_p99_ms
+     << "}, \"frames_offered\": " << f.offered << ", \"frames_overwritten\": " << f.overwritten
+     << ", \"results_taken\": " << f.results_taken
      << ", \"stale_far_map_frames\": " << f.far_maps_dropped << ", \"pictures\": " << f.pictures
      << ", \"params_loaded\": " << json_quoted(f.params_loaded)
      << ", \"params_saved\": " << json_quoted(f.params_saved)

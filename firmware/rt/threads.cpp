@@ -1,5 +1,6 @@
 #include "firmware/rt/threads.hpp"
 
+#include <malloc.h>
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
@@ -119,6 +120,13 @@ bool lock_memory() {
                                  "LimitMEMLOCK=infinity.");
     return false;
   }
+  // What the allocator gets it keeps: no trimming of a heap's top and no mmap for large
+  // blocks (each a syscall under the process's memory-map lock, and an mmap'd block is faulted
+  // in afresh, under mlockall, every time it is allocated). Every thread's heap grows to its
+  // high-water mark at start-up (the FAR-OD worker warms itself: FarOd::warm_up) and is reused
+  // from then on. The real-time Linux wiki's recipe for locked processes.
+  mallopt(M_TRIM_THRESHOLD, -1);
+  mallopt(M_MMAP_MAX, 0);
   // Touch a stack's worth of pages now rather than on the first deep call in the loop.
   volatile unsigned char stack[256 * 1024];
   for (std::size_t i = 0; i < sizeof stack; i += 4096) stack[i] = 0;

@@ -203,6 +203,11 @@ FarOdStats FarOd::step(const cv::Mat& left, const PointCloud& cloud, double clou
   for (std::size_t i = 0; i < n_; ++i)
     probs_[i] = clf_.predict(FarOdFeatures(features_.data() + i * kFarOdFeatures, kFarOdFeatures));
   st.error_rate = clf_.error_rate(held_x, held_y);
+  for (std::size_t k = 0; k < held; ++k) {
+    const FarOdFeatures x(held_features_.data() + k * kFarOdFeatures, kFarOdFeatures);
+    ++st.held_confusion[static_cast<std::size_t>(index_of(held_labels_[k]))]
+                       [static_cast<std::size_t>(index_of(clf_.classify(x)))];
+  }
   lap(FarOdStage::kClassify);
 
   project_far_od(pyr_, {probs_.data(), n_}, p_.far_map, stamp_ns, robot_in_odom, out);
@@ -210,6 +215,14 @@ FarOdStats FarOd::step(const cv::Mat& left, const PointCloud& cloud, double clou
   st.total_ns = t - start;
   ++frames_;
   return st;
+}
+
+void FarOd::warm_up() {
+  const cv::Mat blank(p_.pyramid.window_h, p_.pyramid.window_w, CV_8UC3, cv::Scalar::all(0));
+  const std::size_t n = max_windows();
+  for (std::size_t i = 0; i < n; ++i) views_[i] = blank;
+  if (n > 0) net_.extract({views_.data(), n}, {features_.data(), n * kFarOdFeatures});
+  n_ = 0;
 }
 
 void FarOd::reset() {

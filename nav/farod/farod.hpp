@@ -122,6 +122,8 @@ enum class FarOdWindowRole : std::uint8_t {
   kHeldOut,     // labelled, counted in the error rate, never trained on
 };
 
+using FarOdConfusion = std::array<std::array<int, kFarOdClasses>, kFarOdClasses>;
+
 struct FarOdStats {
   int windows = 0;          // pyramid windows this frame
   int stereo_labelled = 0;  // windows stereo labelled this frame (StereoLabeler::label)
@@ -134,6 +136,10 @@ struct FarOdStats {
   // nothing is held out.
   float error_rate = std::numeric_limits<float>::quiet_NaN();
   float error_rate_before = std::numeric_limits<float>::quiet_NaN();
+  // The held-out windows after this frame's training, [label][prediction] by index_of: the
+  // diagonal is what error_rate counts right. Which classes the errors confuse (obstacle for
+  // blocked is not ground for obstacle) and, summed over frames, the pooled rate.
+  FarOdConfusion held_confusion{};
   // Mean weighted cross-entropy of the last epoch (OnlineClassifier::train); 0 when the ring is
   // empty.
   float train_loss = 0.f;
@@ -177,6 +183,14 @@ class FarOd {
 
   // Forgets every label, ring sample and frame; the classifier goes back to its defaults.
   void reset();
+
+  // One forward of the feature net over as many (blank) windows as a frame can have, and
+  // nothing else changes (no frame, label or sample; the accessors' spans become empty). dnn's
+  // forward allocates its layer buffers on every call: the first calls grow the calling
+  // thread's heap (on the robot, under mlockall, faulting every page in while holding the
+  // process's memory-map lock), later ones reuse it. A worker calls this on its own thread
+  // before the loop starts, so that growth happens while nothing has a deadline.
+  void warm_up();
 
   // The classifier's parameters (--save-params writes them) and loading them (a warm-up
   // drive's, for --mode far-trained). set_params throws std::invalid_argument on a non-finite

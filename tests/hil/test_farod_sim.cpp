@@ -3,9 +3,12 @@
 // classifier's parameters, which --mode far-trained then loads, and refuses to start without.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -48,6 +51,22 @@ std::vector<double> numbers(const std::string& block, const std::string& key) {
     else
       out.push_back(std::stod(item));
   }
+  return out;
+}
+
+// The 9 entries of the 3 x 3 array "key": [[a, b, c], [d, e, f], [g, h, i]], row by row.
+std::vector<double> matrix(const std::string& block, const std::string& key) {
+  std::vector<double> out;
+  const std::string head = "\"" + key + "\": [[";
+  const auto at = block.find(head);
+  if (at == std::string::npos) return out;
+  std::string body = block.substr(at + head.size(), block.find("]]", at) - at - head.size());
+  std::replace(body.begin(), body.end(), '[', ',');
+  std::replace(body.begin(), body.end(), ']', ',');
+  std::stringstream s(body);
+  std::string item;
+  while (std::getline(s, item, ','))
+    if (item.find_first_of("0123456789") != std::string::npos) out.push_back(std::stod(item));
   return out;
 }
 
@@ -111,6 +130,19 @@ TEST(FarodSim, FarModeFillsTheSummaryAndDrawsThePictures) {
   if (windows > 0) {
     EXPECT_NEAR(json_number(f, "error_rate_mean_10_50"), wrong / windows, 1e-6) << f;
   }
+  // ... which the confusion of those frames holds, label by prediction: its off-diagonal is
+  // the same figure; the whole run's confusion holds every held-out window.
+  const std::vector<double> c = matrix(f, "confusion_10_50"), all = matrix(f, "confusion");
+  ASSERT_EQ(c.size(), 9u) << f;
+  ASSERT_EQ(all.size(), 9u) << f;
+  EXPECT_EQ(std::accumulate(c.begin(), c.end(), 0.0), windows) << f;
+  EXPECT_EQ(std::accumulate(all.begin(), all.end(), 0.0),
+            std::accumulate(held.begin(), held.end(), 0.0))
+      << f;
+  if (windows > 0) {
+    EXPECT_NEAR(1.0 - (c[0] + c[4] + c[8]) / windows, json_number(f, "error_rate_mean_10_50"), 1e-6)
+        << f;
+  }
   // The loop still never allocates with the worker beside it.
   EXPECT_EQ(json_number(js, "loop_heap_allocations"), 0) << js;
   const cv::Mat first = cv::imread((d / "farod_1_000.png").string());
@@ -126,6 +158,35 @@ TEST(FarodSim, FarModeFillsTheSummaryAndDrawsThePictures) {
   ASSERT_EQ(t.exit_code, 0) << t.output;
   EXPECT_NE(t.output.find("FAR-OD parameters loaded from " + params.string()), std::string::npos)
       << t.output;
+}
+
+TEST(FarodSim, AReplayWithFarModeMeasuresTheClassifierOnTheRecordedFrames) {
+  const fs::path d = temp_dir("farod_replay");
+  const std::string cfg = farod_config(d).string();
+  Result r = run("--mode far --max-time 4 --config " + cfg + " --record " + (d / "log").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("--hal replay --mode far --log " + (d / "log" / "seed_1").string() + " --config " + cfg);
+  // "replay: FAR-OD N frames; held-out error frames 10-50 E% of W windows, whole drive ..."
+  // and the confusion of those W windows.
+  const auto at = r.output.find("replay: FAR-OD ");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  EXPECT_GT(std::stoi(r.output.substr(at + 15)), 10) << r.output;
+  const auto of = r.output.find("% of ", at);
+  ASSERT_NE(of, std::string::npos) << r.output;
+  const int windows = std::stoi(r.output.substr(of + 5));
+  const auto c = r.output.find("ground/obstacle/blocked: ", at);
+  ASSERT_NE(c, std::string::npos) << r.output;
+  std::string line = r.output.substr(c + 25, r.output.find('\n', c) - c - 25);
+  for (char& ch : line)
+    if (!std::isdigit(static_cast<unsigned char>(ch))) ch = ' ';
+  std::stringstream in(line);
+  int sum = 0, v = 0, n = 0;
+  while (in >> v) {
+    sum += v;
+    ++n;
+  }
+  EXPECT_EQ(n, 9) << line;
+  EXPECT_EQ(sum, windows) << r.output;
 }
 
 TEST(FarodSim, FarTrainedRefusesToStartWithoutParameters) {

@@ -221,6 +221,22 @@ TEST(FarodPipeline, AfterAFewFramesHeldOutGroundAndObstacleWindowsAreSeparated) 
       EXPECT_TRUE(std::isfinite(st.error_rate)) << k;
       EXPECT_TRUE(std::isfinite(st.error_rate_before)) << k;
     }
+    // The confusion holds every held-out window once, in its label's row, and its off-diagonal
+    // is the error rate.
+    int held = 0, wrong = 0;
+    for (int l = 0; l < kFarOdClasses; ++l) {
+      int row = 0;
+      for (int c = 0; c < kFarOdClasses; ++c) {
+        row += st.held_confusion[l][c];
+        if (c != l) wrong += st.held_confusion[l][c];
+      }
+      held += row;
+      EXPECT_LE(row, st.labelled[l]) << k << " class " << l;
+    }
+    EXPECT_EQ(held, st.held_out) << k;
+    if (held > 0) {
+      EXPECT_NEAR(double(wrong) / held, st.error_rate, 1e-6) << k;
+    }
     if (k == 0) first_error_before = st.error_rate_before;
     if (k >= drive().frames.size() - 5 && st.held_out > 0) {
       late_error += st.error_rate;
@@ -320,12 +336,20 @@ TEST(FarodPipeline, TheFarMapHasCostAtTheBoxesLittleOnOpenGroundAndNothingNearer
 TEST(FarodPipeline, TwoRunsOnTheSameFramesAgreeExactly) {
   FarOd a = make_farod(), b = make_farod();
   VehicleMap oa, ob;
+  // The worker's warm-up before its first frame changes nothing that a frame gives.
+  b.warm_up();
+  EXPECT_EQ(b.frames(), 0);
+  EXPECT_TRUE(b.features().empty());
+  EXPECT_EQ(b.ring().size(), 0);
   for (std::size_t k = 0; k < 4; ++k) {
     const Frame& fr = drive().frames[k];
     const FarOdStats sa = a.step(fr.left, fr.cloud, 2.0, drive().g, fr.pose, fr.stamp_ns, oa);
     const FarOdStats sb = b.step(fr.left, fr.cloud, 2.0, drive().g, fr.pose, fr.stamp_ns, ob);
     EXPECT_EQ(sa.held_out, sb.held_out);
     EXPECT_EQ(sa.train_loss, sb.train_loss);
+    EXPECT_TRUE(std::equal(a.features().begin(), a.features().end(), b.features().begin(),
+                           b.features().end()))
+        << k;
   }
   EXPECT_TRUE(a.params() == b.params());
   // reset() returns to the defaults and forgets the labels.

@@ -288,6 +288,8 @@ TEST(FarodWorker, TheShellsFarodReportShowsTheWorkersFigures) {
   v.farod.status.error_rate = 0.125f;
   v.farod.status.ring = {3, 4, 5};
   v.farod.status.ring_capacity = 300;
+  v.farod.status.confusion = {{{8, 1, 0}, {2, 5, 1}, {0, 3, 4}}};
+  v.farod.status.error_rate_mean = static_cast<float>(pooled_error(v.farod.status.confusion));
   v.farod.far_age_ms = 800;
   v.farod.far_used = true;
   v.farod.offered = 40;
@@ -295,7 +297,8 @@ TEST(FarodWorker, TheShellsFarodReportShowsTheWorkersFigures) {
   const std::string t = shell::farod_text(v);
   for (const char* want :
        {"far-trained", "12 frames at 2.50 Hz", "last 12.5%", "ground 3", "obstacle 4",
-        "blocked 5 of 300", "800 ms old", "merged", "40 offered, 27 overwritten"})
+        "blocked 5 of 300", "800 ms old", "merged", "40 offered, 27 overwritten",
+        "pooled 29.2% of 24", "ground 8/1/0, obstacle 2/5/1, blocked 0/3/4"})
     EXPECT_NE(t.find(want), std::string::npos) << want << " not in:\n" << t;
   v.farod.far_used = false;
   EXPECT_NE(shell::farod_text(v).find("dropped"), std::string::npos);
