@@ -34,20 +34,6 @@ double quantile_ms(std::vector<std::int64_t> v, double q) {
 
 }  // namespace
 
-long confusion_total(const FarOdConfusion& m) {
-  long n = 0;
-  for (const auto& row : m)
-    for (int v : row) n += v;
-  return n;
-}
-
-double pooled_error(const FarOdConfusion& m) {
-  const long n = confusion_total(m);
-  long right = 0;
-  for (std::size_t l = 0; l < m.size(); ++l) right += m[l][l];
-  return n > 0 ? static_cast<double>(n - right) / static_cast<double>(n) : std::nan("");
-}
-
 FarOdWeights load_farod_weights(const std::string& path) {
   if (path.empty()) throw std::invalid_argument("FAR-OD parameters: no file given");
   if (!std::filesystem::exists(path))

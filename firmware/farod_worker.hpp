@@ -164,10 +164,6 @@ struct FarodSnapshot {
 // settled, as the paper's Fig. 8 is read, inclusive.
 inline constexpr std::size_t kFarodErrorFirst = 10, kFarodErrorLast = 50;
 
-// The windows a confusion holds, and the fraction of them off its diagonal (NaN for none).
-long confusion_total(const FarOdConfusion& m);
-double pooled_error(const FarOdConfusion& m);
-
 struct FarodSummary {
   FarodMode mode = FarodMode::off;
   std::uint64_t frames = 0, offered = 0, overwritten = 0;

@@ -124,6 +124,22 @@ enum class FarOdWindowRole : std::uint8_t {
 
 using FarOdConfusion = std::array<std::array<int, kFarOdClasses>, kFarOdClasses>;
 
+// The windows a confusion holds, and the fraction of them off its diagonal (NaN for none).
+// Inline: the shell's reports use them, and its fuzz build links no FAR-OD code.
+inline long confusion_total(const FarOdConfusion& m) {
+  long n = 0;
+  for (const auto& row : m)
+    for (int v : row) n += v;
+  return n;
+}
+inline double pooled_error(const FarOdConfusion& m) {
+  const long n = confusion_total(m);
+  long right = 0;
+  for (std::size_t l = 0; l < m.size(); ++l) right += m[l][l];
+  return n > 0 ? static_cast<double>(n - right) / static_cast<double>(n)
+               : std::numeric_limits<double>::quiet_NaN();
+}
+
 struct FarOdStats {
   int windows = 0;          // pyramid windows this frame
   int stereo_labelled = 0;  // windows stereo labelled this frame (StereoLabeler::label)
