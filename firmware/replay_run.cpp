@@ -29,8 +29,7 @@ ReplayOutcome replay_log(const Options& options, const RobotConfig& config) {
                    rb->clock(), nav, sup, nullptr);
   loop.run([&] { return rb->finished(); });
   ReplayOutcome o;
-  if (FarodWorker* far = nav.far()) {
-    far->stop();  // idempotent; the loop has stopped it
+  if (const FarodWorker* far = nav.far()) {  // stopped by the loop as it ended
     o.has_farod = true;
     o.farod = far->summary();
   }
@@ -72,11 +71,8 @@ int replay_main(const Options& options, const RobotConfig& config) {
         static_cast<unsigned long long>(f.frames), kFarodErrorFirst, kFarodErrorLast,
         100.0 * pooled_error(c), confusion_total(c), 100.0 * pooled_error(f.confusion),
         confusion_total(f.confusion));
-    std::printf(
-        "replay: FAR-OD frames %zu-%zu, label as ground/obstacle/blocked: ground %d/%d/%d, "
-        "obstacle %d/%d/%d, blocked %d/%d/%d\n",
-        kFarodErrorFirst, kFarodErrorLast, c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2],
-        c[2][0], c[2][1], c[2][2]);
+    std::printf("replay: FAR-OD frames %zu-%zu, label as ground/obstacle/blocked: %s\n",
+                kFarodErrorFirst, kFarodErrorLast, confusion_text(c).c_str());
   }
   return o.identical == o.recorded && o.commands >= o.recorded ? 0 : 1;
 }

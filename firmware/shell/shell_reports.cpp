@@ -157,10 +157,7 @@ std::string farod_text(const OperatorView& v) {
   const FarOdConfusion& c = s.confusion;
   add(out, "error rate (held-out windows): last %.1f%%, pooled %.1f%% of %ld\n",
       100.0 * s.error_rate, 100.0 * s.error_rate_mean, confusion_total(c));
-  add(out,
-      "held out as ground/obstacle/blocked: ground %d/%d/%d, obstacle %d/%d/%d, blocked "
-      "%d/%d/%d\n",
-      c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2], c[2][0], c[2][1], c[2][2]);
+  add(out, "held out as ground/obstacle/blocked: %s\n", confusion_text(c).c_str());
   add(out, "training ring: ground %d, obstacle %d, blocked %d of %d per class\n", s.ring[0],
       s.ring[1], s.ring[2], s.ring_capacity);
   if (f.far_age_ms < 0)

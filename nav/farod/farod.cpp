@@ -202,12 +202,16 @@ FarOdStats FarOd::step(const cv::Mat& left, const PointCloud& cloud, double clou
 
   for (std::size_t i = 0; i < n_; ++i)
     probs_[i] = clf_.predict(FarOdFeatures(features_.data() + i * kFarOdFeatures, kFarOdFeatures));
-  st.error_rate = clf_.error_rate(held_x, held_y);
+  // One classification per held-out window gives both the confusion and the error rate.
+  int wrong = 0;
   for (std::size_t k = 0; k < held; ++k) {
     const FarOdFeatures x(held_features_.data() + k * kFarOdFeatures, kFarOdFeatures);
+    const FarOdLabel predicted = clf_.classify(x);
     ++st.held_confusion[static_cast<std::size_t>(index_of(held_labels_[k]))]
-                       [static_cast<std::size_t>(index_of(clf_.classify(x)))];
+                       [static_cast<std::size_t>(index_of(predicted))];
+    wrong += predicted != held_labels_[k];
   }
+  if (held > 0) st.error_rate = static_cast<float>(wrong) / held;
   lap(FarOdStage::kClassify);
 
   project_far_od(pyr_, {probs_.data(), n_}, p_.far_map, stamp_ns, robot_in_odom, out);

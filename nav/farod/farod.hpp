@@ -40,8 +40,10 @@
 // results, so read them on that thread between steps (copy what another thread needs).
 #include <array>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <span>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -138,6 +140,14 @@ inline double pooled_error(const FarOdConfusion& m) {
   for (std::size_t l = 0; l < m.size(); ++l) right += m[l][l];
   return n > 0 ? static_cast<double>(n - right) / static_cast<double>(n)
                : std::numeric_limits<double>::quiet_NaN();
+}
+// "ground a/b/c, obstacle d/e/f, blocked g/h/i": each label's windows as ground/obstacle/blocked,
+// for the shell and the replay's report.
+inline std::string confusion_text(const FarOdConfusion& m) {
+  char text[160];
+  std::snprintf(text, sizeof text, "ground %d/%d/%d, obstacle %d/%d/%d, blocked %d/%d/%d", m[0][0],
+                m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]);
+  return text;
 }
 
 struct FarOdStats {
