@@ -82,7 +82,8 @@ struct FarodConfig {
   std::string save_params;     // written with the classifier's parameters at the end ("" none)
   int width = 320;             // the left image FAR-OD sees (the pyramid's calibration)
   int picture_every = 20;      // FAR-OD frames between DIR/farod_SEED_NNN.png (0 = none)
-  std::int64_t lockstep_quantum_ns = 50'000'000;
+  // 100 ms: above the shipped model's compute on a loaded host (firmware/config/nearfar.yaml).
+  std::int64_t lockstep_quantum_ns = 100'000'000;
   // FAR-OD takes a frame at most this often (by the frames' stamps; 0 = every frame). 200 ms,
   // 5 Hz: the far map then changes every 0.26 m at 1.3 m/s, far finer than its 0.9 m windows,
   // and FAR-OD takes ~20% of a core, not all the idle time a 15 Hz camera would give it (the
