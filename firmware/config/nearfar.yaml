@@ -103,8 +103,8 @@ nav:
     picture_every: 20         # FAR-OD frames between DIR/farod_SEED_NNN.png (0 = none)
     # Lockstep: a result becomes visible after its compute time rounded up to this, so that a
     # run repeats while each frame's compute stays within the same quantum. 100: a frame takes
-    # ~35 ms of CPU on an idle 2-core host and 45-70 ms beside another run, a range a 50 ms
-    # quantum splits (identical runs then diverged); later than the robot, never earlier.
+    # ~35 ms of CPU on an idle 2-core host and 44-57 ms (p99 up to 80) beside another run or CI,
+    # a range a 50 ms quantum splits (identical runs diverged); later than the robot, never earlier.
     lockstep_quantum_ms: 100
     # FAR-OD takes a frame at most every this often (0 = every frame): 5 Hz, ~20% of a core;
     # the far map changes every 0.26 m at full speed (firmware/farod_worker.hpp).
