@@ -55,7 +55,7 @@ VehicleMap* Navigator::far_merge(std::int64_t now_ns, bool pose_ok) {
     // Once per far map, at its own pose: written every frame, the same evidence would count
     // fifteen times over in the global map's running average.
     far_new_ = false;
-    if (!merge_.dropped && pose_ok) gmap_.write(r->map, r->map.pose);
+    if (!merge_.dropped && pose_ok) gmap_.write(r->map, r->map.pose, MapLayer::kFar);
   }
   return merge_.dropped ? &vmap_ : &merged_;
 }

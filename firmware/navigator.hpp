@@ -5,8 +5,9 @@
 // With FAR-OD (NavParams::farod, --mode far / far-trained) the frame is also offered to the
 // FAR-OD worker, and the newest far map, moved to the current pose, is merged with the near map
 // (near within 5 m, beyond it the costlier) into the map the rays are cast in; each far map is
-// written into the global map once, when it arrives, so that A* plans the route with it:
-// strategy from far, tactics from near (Hadsell et al. sec. 6).
+// written into the global map's far layer once, when it arrives, so that A* prices the route
+// with it (never walls it: MapLayer): strategy from far, tactics from near (Hadsell et al.
+// sec. 6).
 // Everything is allocated at construction; step() does not allocate.
 #include <array>
 #include <cstdint>

@@ -23,6 +23,8 @@ GlobalMap::GlobalMap(const GlobalMapParams& params) : p_(params) {
   const std::size_t n = static_cast<std::size_t>(p_.width) * p_.height;
   cost_.assign(n, 0.f);
   conf_.assign(n, 0.f);
+  far_cost_.assign(n, 0.f);
+  far_conf_.assign(n, 0.f);
   obs_cost_.assign(n, 0.f);
   obs_conf_.assign(n, 0.f);
   frame_.assign(n, 0u);
@@ -42,7 +44,24 @@ bool GlobalMap::cell_of(double x, double y, int& ix, int& iy) const {
 void GlobalMap::clear() {
   std::fill(cost_.begin(), cost_.end(), 0.f);
   std::fill(conf_.begin(), conf_.end(), 0.f);
+  std::fill(far_cost_.begin(), far_cost_.end(), 0.f);
+  std::fill(far_conf_.begin(), far_conf_.end(), 0.f);
   std::fill(pinned_.begin(), pinned_.end(), std::uint8_t{0});
+}
+
+bool GlobalMap::shown(int ix, int iy, float& cost, float& confidence) const {
+  const std::size_t i = idx(ix, iy);
+  if (conf_[i] > 0.f) {
+    cost = cost_[i];
+    confidence = conf_[i];
+    return true;
+  }
+  if (far_conf_[i] > 0.f) {
+    cost = far_cost_[i];
+    confidence = far_conf_[i];
+    return true;
+  }
+  return false;
 }
 
 void GlobalMap::pin_obstacle(int ix, int iy) {
@@ -51,10 +70,11 @@ void GlobalMap::pin_obstacle(int ix, int iy) {
   pinned_[idx(ix, iy)] = 1;
 }
 
-void GlobalMap::set_cell(int ix, int iy, float cost, float confidence) {
+void GlobalMap::set_cell(int ix, int iy, float cost, float confidence, MapLayer layer) {
   if (!contains(ix, iy)) return;
-  cost_[idx(ix, iy)] = std::clamp(cost, 0.f, 1.f);
-  conf_[idx(ix, iy)] = std::clamp(confidence, 0.f, 1.f);
+  const bool near = layer == MapLayer::kNear;
+  (near ? cost_ : far_cost_)[idx(ix, iy)] = std::clamp(cost, 0.f, 1.f);
+  (near ? conf_ : far_conf_)[idx(ix, iy)] = std::clamp(confidence, 0.f, 1.f);
 }
 
 void GlobalMap::splat(double x, double y, float cost, float conf) {
@@ -75,7 +95,7 @@ void GlobalMap::splat(double x, double y, float cost, float conf) {
   }
 }
 
-void GlobalMap::write(const VehicleMap& vm, const Pose2& pose) {
+void GlobalMap::write(const VehicleMap& vm, const Pose2& pose, MapLayer layer) {
   if (++frame_id_ == 0) {  // wrapped (after 2^32 frames): stale stamps could alias
     std::fill(frame_.begin(), frame_.end(), 0u);
     frame_id_ = 1;
@@ -123,21 +143,24 @@ void GlobalMap::write(const VehicleMap& vm, const Pose2& pose) {
   }
 
   // Merge pass over the update bounds.
-  const float decay = p_.confidence_decay, alpha = p_.alpha, clear = p_.clear_rate;
+  const bool near = layer == MapLayer::kNear;
+  std::vector<float>& cost = near ? cost_ : far_cost_;
+  std::vector<float>& conf = near ? conf_ : far_conf_;
+  const float decay = p_.confidence_decay, alpha = p_.alpha, clear = near ? p_.clear_rate : 1.f;
   for (int iy = min_iy_; iy <= max_iy_; ++iy) {
     for (int ix = min_ix_; ix <= max_ix_; ++ix) {
       const std::size_t i = idx(ix, iy);
-      if (frame_[i] != frame_id_ || pinned_[i]) continue;
+      if (frame_[i] != frame_id_ || (near && pinned_[i])) continue;
       const float nc = obs_cost_[i], nconf = obs_conf_[i];
-      if (conf_[i] > 0.f) {
+      if (conf[i] > 0.f) {
         // Obstacles are sticky: evidence that clears a cell counts clear_rate as much as evidence
         // that fills it, so a wall seen through the holes of a bush stays a wall.
-        const float w = std::min(1.f, alpha * nconf * (nc < cost_[i] ? clear : 1.f));
-        cost_[i] += w * (nc - cost_[i]);
-        conf_[i] = std::max(conf_[i] * decay, nconf);
+        const float w = std::min(1.f, alpha * nconf * (nc < cost[i] ? clear : 1.f));
+        cost[i] += w * (nc - cost[i]);
+        conf[i] = std::max(conf[i] * decay, nconf);
       } else {
-        cost_[i] = nc;
-        conf_[i] = nconf;
+        cost[i] = nc;
+        conf[i] = nconf;
       }
     }
   }

@@ -7,6 +7,15 @@
 // Cell (ix, iy) covers x in [origin_x + ix*res, origin_x + (ix+1)*res), likewise y; ix grows
 // with x (forward of the world), iy with y (left). The extent is fixed: evidence that falls
 // outside is dropped.
+//
+// Two layers, by where the evidence came from. The near layer holds what the robot measured
+// (stereo, FAST-OD, the laser, the bumper): an obstacle there is a wall, which A*'s rays stop
+// at and the navigator remembers into the vehicle map. The far layer holds FAR-OD's long-range
+// classification (Hadsell et al. sec. 6: the far map is for strategy): it only prices ground
+// the near layer does not know, never walls it. Measured on course1 (far-trained, 5 seeds,
+// README): with one shared layer, FAR-OD's misclassified windows at 10-35 m (sticky, as
+// obstacle evidence is) walled the fork's road and the dead end's way out, and the robot
+// bumped the building until the time ran out.
 #include <cstdint>
 #include <vector>
 
@@ -14,6 +23,11 @@
 #include "nav/map/vehicle_map.hpp"
 
 namespace nearfar {
+
+enum class MapLayer : std::uint8_t {
+  kNear,  // measured: stereo, FAST-OD, the laser; what may stop the robot
+  kFar,   // FAR-OD's long-range classification: a price for planning, never a wall
+};
 
 struct GlobalMapParams {
   double resolution_m = 0.2;
@@ -49,10 +63,17 @@ class GlobalMap {
     return {p_.origin_x + (ix + 0.5) * p_.resolution_m, p_.origin_y + (iy + 0.5) * p_.resolution_m};
   }
 
-  // Cost and confidence in [0, 1]; a cell never seen has confidence 0 (and cost 0).
+  // The near layer's cost and confidence in [0, 1]; a cell never seen has confidence 0 (and
+  // cost 0).
   float cost(int ix, int iy) const { return cost_[idx(ix, iy)]; }
   float confidence(int ix, int iy) const { return conf_[idx(ix, iy)]; }
   bool known(int ix, int iy) const { return conf_[idx(ix, iy)] > 0.f; }
+  // The far layer's, likewise (0 and 0 until a far map is written there).
+  float far_cost(int ix, int iy) const { return far_cost_[idx(ix, iy)]; }
+  float far_confidence(int ix, int iy) const { return far_conf_[idx(ix, iy)]; }
+  // What a picture of the map shows: the near layer where it knows the cell, else the far one.
+  // Returns false (cost, confidence untouched) when neither does.
+  bool shown(int ix, int iy, float& cost, float& confidence) const;
 
   // Copies the vehicle map in, placed at the robot's world pose. No allocation.
   //
@@ -64,12 +85,16 @@ class GlobalMap {
   // free ground must not be averaged away. Then each touched cell merges the frame's evidence:
   // an unknown cell takes it as is, a known one moves by alpha * confidence (see params).
   // Works as Nav2's costmap layers do: gather update bounds, then update costs inside them.
-  void write(const VehicleMap& vm, const Pose2& robot_pose_world);
+  // The far layer merges alike but without clear_rate: the stickiness is for walls seen through
+  // the holes of a bush, and a far obstacle is a classifier's guess that the next far frames
+  // must be able to take back as fast as they made it.
+  void write(const VehicleMap& vm, const Pose2& robot_pose_world, MapLayer layer = MapLayer::kNear);
 
-  // Sets a cell outright (priors, tests, replays). Out-of-map cells are ignored.
-  void set_cell(int ix, int iy, float cost, float confidence);
-  // An obstacle the robot has touched (its bumper): lethal and fully confident for good. Later
-  // frames do not clear it: the eyes that see free ground there are the ones that missed it.
+  // Sets a cell of a layer outright (priors, tests, replays). Out-of-map cells are ignored.
+  void set_cell(int ix, int iy, float cost, float confidence, MapLayer layer = MapLayer::kNear);
+  // Near layer. An obstacle the robot has touched (its bumper): lethal and fully confident for
+  // good. Later frames do not clear it: the eyes that see free ground there are the ones that
+  // missed it.
   void pin_obstacle(int ix, int iy);
   bool pinned(int ix, int iy) const { return contains(ix, iy) && pinned_[idx(ix, iy)] != 0; }
   // Forgets everything. No allocation.
@@ -85,6 +110,7 @@ class GlobalMap {
   GlobalMapParams p_;
   double inv_res_ = 0.0;
   std::vector<float> cost_, conf_;
+  std::vector<float> far_cost_, far_conf_;
   // Per-frame scratch: the evidence gathered for each cell in this write, valid where
   // frame_[i] == frame_id_ (so nothing needs clearing between frames).
   std::vector<float> obs_cost_, obs_conf_;

@@ -41,12 +41,12 @@ void write_map_png(const GlobalMap& map, const std::vector<Vec2>& path, const st
   for (int iy = 0; iy < h; ++iy) {
     cv::Vec3b* row = cells.ptr<cv::Vec3b>(h - 1 - iy);
     for (int ix = 0; ix < w; ++ix) {
-      const float conf = map.confidence(ix, iy);
+      float cost = 0.f, conf = 0.f;
       cv::Vec3f c = kUnknown;
-      if (conf > 0.f) {
+      if (map.shown(ix, iy, cost, conf)) {
         // Low-confidence evidence is drawn faded towards unknown grey.
         const float f = 0.35f + 0.65f * std::min(conf, 1.f);
-        c = kUnknown * (1.f - f) + ramp(map.cost(ix, iy)) * f;
+        c = kUnknown * (1.f - f) + ramp(cost) * f;
       }
       row[ix] = cv::Vec3b(cv::saturate_cast<uchar>(c[0]), cv::saturate_cast<uchar>(c[1]),
                           cv::saturate_cast<uchar>(c[2]));
@@ -92,9 +92,10 @@ void write_ros_map(const GlobalMap& map, const std::string& base_path,
   for (int iy = 0; iy < h; ++iy) {
     std::uint8_t* row = pixels.data() + static_cast<std::size_t>(h - 1 - iy) * w;
     for (int ix = 0; ix < w; ++ix) {
-      const double c = map.cost(ix, iy);
+      float cost = 0.f, conf = 0.f;
       std::uint8_t v = 205;
-      if (map.known(ix, iy)) {
+      if (map.shown(ix, iy, cost, conf)) {
+        const double c = cost;
         if (c >= occ)
           v = 0;
         else if (c <= fr)

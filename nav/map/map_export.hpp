@@ -16,6 +16,9 @@ struct MapPngOptions {
   int pixels_per_cell = 2;
 };
 
+// Both exports show each cell as GlobalMap::shown does: the near layer where it knows the
+// cell, FAR-OD's far layer where only that does.
+//
 // A picture like the paper's Fig. 6: unknown grey, free ground light, cost as a ramp through
 // yellow and red to a dark obstacle colour (faded towards grey where confidence is low), the
 // robot's path (world frame) as a black line. North-up: row 0 is the map's max y. The format

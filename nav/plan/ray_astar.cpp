@@ -62,8 +62,11 @@ float RayAStar::cost_at(const GlobalMap& map, double x, double y, bool& lethal) 
   if (!map.cell_of(x, y, ix, iy)) return p_.unknown_cost;
   const float conf = std::min(1.f, map.confidence(ix, iy)), cost = map.cost(ix, iy);
   lethal = conf >= p_.lethal_confidence && cost >= p_.lethal_cost;
-  // Weak evidence counts for little: blend towards the unknown cost by confidence.
-  return conf * cost + (1.f - conf) * p_.unknown_cost;
+  // The far layer prices what the near layer does not know (never lethal: it is a guess).
+  const float far_conf = std::min(1.f, map.far_confidence(ix, iy));
+  const float prior = far_conf * map.far_cost(ix, iy) + (1.f - far_conf) * p_.unknown_cost;
+  // Weak evidence counts for little: blend towards the prior by confidence.
+  return conf * cost + (1.f - conf) * prior;
 }
 
 double RayAStar::cast(const GlobalMap& map, Vec2 p, double dx, double dy, double length,

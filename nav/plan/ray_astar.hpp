@@ -7,7 +7,11 @@
 //
 // Unknown ground costs unknown_cost, optimistic on purpose: unexplored ground is probably
 // passable, which is what makes a stereo-only robot drive into dead ends (the paper's FAST-OD
-// runs) and what lets FAR-OD's long-range costs steer it away.
+// runs) and what lets FAR-OD's long-range costs steer it away. Those come from the map's far
+// layer: where the near layer is unsure, the far cost (blended by its confidence towards
+// unknown_cost) takes unknown_cost's place, so a far obstacle makes a route dearer (cost 1 at
+// FAR-OD's top confidence 0.8: 1 + cost_weight * 0.86 per metre against 2.2 unknown) but never
+// stops a ray; only the near layer's measured obstacles are lethal.
 #include <cstdint>
 #include <span>
 #include <vector>

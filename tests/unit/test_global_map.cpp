@@ -167,6 +167,51 @@ TEST(GlobalMap, PinnedObstaclesStayThroughFreeObservations) {
   EXPECT_LT(m.cost(jx, jy), 0.5f);
 }
 
+// FAR-OD's maps go to their own layer: the near layer (what A* treats as walls, what the
+// navigator remembers) never sees them, they clear as fast as they fill, and pictures show
+// them only where the near layer knows nothing.
+TEST(GlobalMap, FarLayerIsSeparateAndNotSticky) {
+  GlobalMapParams p = small_map();
+  p.clear_rate = 0.25f;
+  GlobalMap m(p);
+  VehicleMap vm;
+  const Pose2 robot{1.0, 2.0, -0.5};
+  fill(vm, 8.0, {5.0, 0.0}, 0.4);
+  m.write(vm, robot, MapLayer::kFar);
+  const Pose2 w = robot.compose({5.0, 0.0, 0.0}), w2 = robot.compose({2.0, 1.0, 0.0});
+  int ix, iy, jx, jy;
+  ASSERT_TRUE(m.cell_of(w.x, w.y, ix, iy));
+  ASSERT_TRUE(m.cell_of(w2.x, w2.y, jx, jy));
+  EXPECT_FALSE(m.known(ix, iy));
+  EXPECT_EQ(m.cost(ix, iy), 0.f);
+  EXPECT_GT(m.far_cost(ix, iy), 0.99f);
+  EXPECT_EQ(m.far_confidence(ix, iy), 1.f);
+  float cost = -1.f, conf = -1.f;
+  ASSERT_TRUE(m.shown(ix, iy, cost, conf));
+  EXPECT_GT(cost, 0.99f);
+  // The near layer sees the same obstacle: both layers now hold it.
+  m.write(vm, robot);
+  EXPECT_GT(m.cost(ix, iy), 0.99f);
+  // Free ground seen by both: the far layer drops by alpha per write, the near one by
+  // alpha * clear_rate (obstacles are sticky there).
+  fill(vm, 8.0, {100, 100}, 0.1);
+  m.write(vm, robot, MapLayer::kFar);
+  m.write(vm, robot);
+  EXPECT_NEAR(m.far_cost(ix, iy), 0.5f, 1e-4f);
+  EXPECT_NEAR(m.cost(ix, iy), 1.f - 0.5f * 0.25f, 1e-4f);
+  ASSERT_TRUE(m.shown(ix, iy, cost, conf));
+  EXPECT_EQ(cost, m.cost(ix, iy)) << "the near layer is shown where it knows the cell";
+  // A cell only the far layer knows, and one neither does.
+  m.set_cell(jx, jy, 0.f, 0.f);
+  m.set_cell(jx, jy, 0.3f, 0.6f, MapLayer::kFar);
+  ASSERT_TRUE(m.shown(jx, jy, cost, conf));
+  EXPECT_FLOAT_EQ(cost, 0.3f);
+  EXPECT_FLOAT_EQ(conf, 0.6f);
+  m.clear();
+  EXPECT_FALSE(m.shown(ix, iy, cost, conf));
+  EXPECT_EQ(m.far_confidence(jx, jy), 0.f);
+}
+
 TEST(GlobalMap, WriteDoesNotAllocate) {
   GlobalMap m(small_map());
   VehicleMap vm;

@@ -101,12 +101,14 @@ GlobalMap open_map() {
   return GlobalMap(p);
 }
 
-// Lethal, seen cells over a world rectangle.
-void wall(GlobalMap& m, double x0, double x1, double y0, double y1) {
+// Lethal, seen cells over a world rectangle (or, in the far layer, FAR-OD's surest obstacle).
+void wall(GlobalMap& m, double x0, double x1, double y0, double y1,
+          MapLayer layer = MapLayer::kNear) {
+  const float conf = layer == MapLayer::kNear ? 1.f : 0.8f;
   for (int iy = 0; iy < m.height(); ++iy)
     for (int ix = 0; ix < m.width(); ++ix) {
       const Vec2 c = m.centre_of(ix, iy);
-      if (c.x >= x0 && c.x < x1 && c.y >= y0 && c.y < y1) m.set_cell(ix, iy, 1.f, 1.f);
+      if (c.x >= x0 && c.x < x1 && c.y >= y0 && c.y < y1) m.set_cell(ix, iy, 1.f, conf, layer);
     }
 }
 
@@ -199,6 +201,37 @@ TEST(RayAStar, UnreachableGoalIsBestEffortAndSaysSo) {
   const Vec2 end = r.path.back();
   EXPECT_TRUE(end.x < 16.0 || end.x > 24.0 || std::abs(end.y) > 4.0) << end.x << "," << end.y;
   EXPECT_LT(std::hypot(end.x - 20.0, end.y), 5.5);
+}
+
+// FAR-OD's obstacles price routes and never wall them: a thick far wall with an opening is
+// gone round through the opening, as a near one is, but a far box around the goal still lets
+// the search reach it (through the box, at its price), where a near box does not.
+TEST(RayAStar, FarLayerPricesRoutesButNeverWalls) {
+  const Fan f = candidate_fan();
+  RayAStarParams p;
+  p.search_extent_m = 60;
+  p.max_nodes = 6000;
+  RayAStar astar(p);
+  GlobalMap m = open_map();
+  wall(m, 8.0, 14.0, -15.0, 3.0, MapLayer::kFar);
+  wall(m, 8.0, 14.0, 5.4, 15.0, MapLayer::kFar);
+  const PlanResult r = astar.plan(m, f.pts, f.costs, {20, 0});
+  ASSERT_TRUE(r.reached);
+  EXPECT_GT(f.headings[r.best_start], deg2rad(5));
+  const PlanResult open = astar.plan(open_map(), f.pts, f.costs, {20, 0});
+  EXPECT_GT(r.cost, open.cost);
+
+  GlobalMap boxed = open_map();
+  wall(boxed, 16.0, 24.0, -4.0, -3.6, MapLayer::kFar);
+  wall(boxed, 16.0, 24.0, 3.6, 4.0, MapLayer::kFar);
+  wall(boxed, 16.0, 16.4, -4.0, 4.0, MapLayer::kFar);
+  wall(boxed, 23.6, 24.0, -4.0, 4.0, MapLayer::kFar);
+  const PlanResult in = astar.plan(boxed, f.pts, f.costs, {20, 0});
+  EXPECT_TRUE(in.reached);
+  // Crossing the box's 0.4 m side costs 1 + 4 * (0.8 + 0.2 * 0.3) per metre, not 2.2.
+  const PlanResult free = astar.plan(open_map(), f.pts, f.costs, {20, 0});
+  EXPECT_GT(in.cost, free.cost);
+  EXPECT_LT(in.cost, free.cost + 2.0);
 }
 
 TEST(RayAStar, ExhaustingNodesSaysSo) {
