@@ -22,6 +22,7 @@ void Supervisor::notify_service(std::int64_t now_ns) {
 
 bool Supervisor::check(std::int64_t now_ns) {
   notify_service(now_ns);
+  if (ticks_.load(std::memory_order_acquire) == 0) return false;  // not armed yet
   const std::int64_t beat = last_beat_.load(std::memory_order_acquire);
   if (now_ns - beat > timeout_ns_) {
     healthy_since_.store(0, std::memory_order_relaxed);

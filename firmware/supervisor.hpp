@@ -28,6 +28,11 @@ class Supervisor {
     ticks_.fetch_add(1, std::memory_order_release);
   }
   // Periodically, from the supervisor thread (or the lockstep clock). True when it trips.
+  // Armed at the loop's first tick, not before: until then nothing has commanded the drives
+  // (they hold still), and the loop's start-up may legitimately take longer than the timeout
+  // (FAR-OD's worker warms its heap first: every --realtime far run used to trip once at
+  // start, 15 stop commands). A start-up that never reaches its first tick is systemd's to
+  // catch: READY=1 waits for that tick (TimeoutStartSec in systemd/nearfar.service).
   bool check(std::int64_t now_ns);
   // True from a trip until the loop has ticked normally for clear_after_ns; the loop commands
   // nothing but stop meanwhile.

@@ -76,6 +76,20 @@ TEST(Supervisor, ClearsOnlyAfterTheLoopTicksNormallyAgain) {
   EXPECT_EQ(r.sup->trips(), 1u);
 }
 
+// A loop whose start-up outlasts the timeout (FAR-OD's worker warming up) has commanded
+// nothing yet: the supervisor arms at its first tick, and from then on catches a freeze.
+TEST(Supervisor, ArmsAtTheLoopsFirstTick) {
+  Rig r = make_rig();
+  r.robot->clock().charge(400 * kMs);
+  EXPECT_EQ(r.sup->trips(), 0u);
+  EXPECT_FALSE(r.sup->tripped());
+  tick_until(r, r.robot->clock().now_ns() + 500 * kMs);
+  EXPECT_EQ(r.sup->trips(), 0u);
+  r.robot->clock().charge(300 * kMs);
+  EXPECT_EQ(r.sup->trips(), 1u);
+  EXPECT_EQ(r.robot->drive().drive_state(), hal::DriveState::quick_stop);
+}
+
 TEST(Supervisor, HealthyLoopNeverTrips) {
   Rig r = make_rig();
   tick_until(r, 3000 * kMs);
