@@ -72,9 +72,8 @@ void GlobalMap::pin_obstacle(int ix, int iy) {
 
 void GlobalMap::set_cell(int ix, int iy, float cost, float confidence, MapLayer layer) {
   if (!contains(ix, iy)) return;
-  const bool near = layer == MapLayer::kNear;
-  (near ? cost_ : far_cost_)[idx(ix, iy)] = std::clamp(cost, 0.f, 1.f);
-  (near ? conf_ : far_conf_)[idx(ix, iy)] = std::clamp(confidence, 0.f, 1.f);
+  costs(layer)[idx(ix, iy)] = std::clamp(cost, 0.f, 1.f);
+  confidences(layer)[idx(ix, iy)] = std::clamp(confidence, 0.f, 1.f);
 }
 
 void GlobalMap::splat(double x, double y, float cost, float conf) {
@@ -144,8 +143,8 @@ void GlobalMap::write(const VehicleMap& vm, const Pose2& pose, MapLayer layer) {
 
   // Merge pass over the update bounds.
   const bool near = layer == MapLayer::kNear;
-  std::vector<float>& cost = near ? cost_ : far_cost_;
-  std::vector<float>& conf = near ? conf_ : far_conf_;
+  std::vector<float>& cost = costs(layer);
+  std::vector<float>& conf = confidences(layer);
   const float decay = p_.confidence_decay, alpha = p_.alpha, clear = near ? p_.clear_rate : 1.f;
   for (int iy = min_iy_; iy <= max_iy_; ++iy) {
     for (int ix = min_ix_; ix <= max_ix_; ++ix) {

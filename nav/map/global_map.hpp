@@ -105,6 +105,8 @@ class GlobalMap {
 
  private:
   std::size_t idx(int ix, int iy) const { return static_cast<std::size_t>(iy) * p_.width + ix; }
+  std::vector<float>& costs(MapLayer l) { return l == MapLayer::kNear ? cost_ : far_cost_; }
+  std::vector<float>& confidences(MapLayer l) { return l == MapLayer::kNear ? conf_ : far_conf_; }
   void splat(double x, double y, float cost, float conf);
 
   GlobalMapParams p_;

@@ -95,13 +95,12 @@ void write_ros_map(const GlobalMap& map, const std::string& base_path,
       float cost = 0.f, conf = 0.f;
       std::uint8_t v = 205;
       if (map.shown(ix, iy, cost, conf)) {
-        const double c = cost;
-        if (c >= occ)
+        if (cost >= occ)
           v = 0;
-        else if (c <= fr)
+        else if (cost <= fr)
           v = 254;
         else
-          v = static_cast<std::uint8_t>(std::lround(255.0 * (1.0 - c)));
+          v = static_cast<std::uint8_t>(std::lround(255.0 * (1.0 - cost)));
       }
       row[ix] = v;
     }

@@ -181,13 +181,17 @@ TEST(RayAStar, WallWithOpeningOnTheLeftGoesLeftThroughIt) {
   EXPECT_GT(r.cost, open.cost);
 }
 
+// A closed box, 0.4 m thick, around the goal at (20, 0).
+void box_around_goal(GlobalMap& m, MapLayer layer) {
+  wall(m, 16.0, 24.0, -4.0, -3.6, layer);
+  wall(m, 16.0, 24.0, 3.6, 4.0, layer);
+  wall(m, 16.0, 16.4, -4.0, 4.0, layer);
+  wall(m, 23.6, 24.0, -4.0, 4.0, layer);
+}
+
 TEST(RayAStar, UnreachableGoalIsBestEffortAndSaysSo) {
   GlobalMap m = open_map();
-  // A closed box around the goal.
-  wall(m, 16.0, 24.0, -4.0, -3.6);
-  wall(m, 16.0, 24.0, 3.6, 4.0);
-  wall(m, 16.0, 16.4, -4.0, 4.0);
-  wall(m, 23.6, 24.0, -4.0, 4.0);
+  box_around_goal(m, MapLayer::kNear);
   RayAStarParams p;
   p.search_extent_m = 60;
   p.max_nodes = 6000;
@@ -222,16 +226,12 @@ TEST(RayAStar, FarLayerPricesRoutesButNeverWalls) {
   EXPECT_GT(r.cost, open.cost);
 
   GlobalMap boxed = open_map();
-  wall(boxed, 16.0, 24.0, -4.0, -3.6, MapLayer::kFar);
-  wall(boxed, 16.0, 24.0, 3.6, 4.0, MapLayer::kFar);
-  wall(boxed, 16.0, 16.4, -4.0, 4.0, MapLayer::kFar);
-  wall(boxed, 23.6, 24.0, -4.0, 4.0, MapLayer::kFar);
+  box_around_goal(boxed, MapLayer::kFar);
   const PlanResult in = astar.plan(boxed, f.pts, f.costs, {20, 0});
   EXPECT_TRUE(in.reached);
   // Crossing the box's 0.4 m side costs 1 + 4 * (0.8 + 0.2 * 0.3) per metre, not 2.2.
-  const PlanResult free = astar.plan(open_map(), f.pts, f.costs, {20, 0});
-  EXPECT_GT(in.cost, free.cost);
-  EXPECT_LT(in.cost, free.cost + 2.0);
+  EXPECT_GT(in.cost, open.cost);
+  EXPECT_LT(in.cost, open.cost + 2.0);
 }
 
 TEST(RayAStar, ExhaustingNodesSaysSo) {
