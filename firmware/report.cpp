@@ -147,8 +147,9 @@ void print_report(const Options& o, const std::string& world_file,
   std::printf("mean        %7.0f%% %8.2f %10.2f %7.2f\n", 100.0 * f / n, t / n, d / n, c / n);
   for (const RunResult& r : runs) {
     const auto seed = static_cast<unsigned long long>(r.seed);
-    for (const std::string& b : r.truth.bumped)
-      std::printf("  seed %llu: bumped %s\n", seed, b.c_str());
+    for (const sim::Bump& b : r.truth.bumped)
+      std::printf("  seed %llu: bumped %s at %.1f s, robot at (%.1f, %.1f)\n", seed,
+                  b.obstacle.c_str(), b.time_s, b.at.x, b.at.y);
     for (const std::string& e : r.events) std::printf("  seed %llu: %s\n", seed, e.c_str());
     if (r.has_farod) {
       const FarodSummary& fs = r.farod;
@@ -190,7 +191,13 @@ void write_outputs(const Options& o, const sim::World& world, const std::vector<
     js << (i ? ", " : "") << "{\"seed\": " << r.seed
        << ", \"reached_goal\": " << (r.truth.finished ? "true" : "false")
        << ", \"time_s\": " << run_time(r) << ", \"distance_m\": " << r.truth.distance_m
-       << ", \"crashes\": " << r.truth.bumps
+       << ", \"crashes\": " << r.truth.bumps << ", \"bumps\": [";
+    for (std::size_t k = 0; k < r.truth.bumped.size(); ++k) {
+      const sim::Bump& b = r.truth.bumped[k];
+      js << (k ? ", " : "") << "{\"obstacle\": " << json_quoted(b.obstacle)
+         << ", \"time_s\": " << b.time_s << ", \"at\": [" << b.at.x << ", " << b.at.y << "]}";
+    }
+    js << "]"
        << ", \"dead_end_entered\": " << (r.truth.dead_end_entered ? "true" : "false")
        << ", \"frames\": " << r.frames << ", \"frames_dropped\": " << r.truth.frames_dropped
        << ", \"stops_commanded\": " << r.stops_commanded << ", \"loop_hz\": " << r.loop_hz;

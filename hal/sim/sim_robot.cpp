@@ -268,8 +268,10 @@ class Impl final : public SimRobot {
         since_bump_m_ = 0.0;
         ++truth_.bumps;
         const int ob = world_.primitives[static_cast<std::size_t>(hit)].obstacle;
-        truth_.bumped.push_back(ob >= 0 ? world_.obstacles[static_cast<std::size_t>(ob)].name
-                                        : "?");
+        truth_.bumped.push_back(
+            {ob >= 0 ? world_.obstacles[static_cast<std::size_t>(ob)].name : "?",
+             ts,
+             {pose_.x, pose_.y}});
       }
       truth_.time_s = ts;
       truth_.pose = pose_;

@@ -56,13 +56,20 @@ struct SimRobotParams {
   WireParams wire;
 };
 
+// One bump: what was hit, when, and where the robot stood (its centre, world frame).
+struct Bump {
+  std::string obstacle;  // the world file's name, "?" for an unnamed primitive
+  double time_s = 0.0;
+  Vec2 at;
+};
+
 // What really happened, for reports.
 struct Truth {
   double time_s = 0.0;
   Pose2 pose;
   double distance_m = 0.0;
   int bumps = 0;
-  std::vector<std::string> bumped;  // obstacle name per bump
+  std::vector<Bump> bumped;  // one per bump
   bool dead_end_entered = false;
   bool finished = false;  // crossed "finish", or entered "goal" when there is no finish line
   double finish_time_s = 0.0;

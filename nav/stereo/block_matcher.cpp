@@ -15,6 +15,9 @@ namespace {
 // `unroll 1` pragmas keep -O3 from unrolling the lane loops before the vectoriser sees them.
 constexpr int kLanes = 8;
 constexpr int kByteLanes = 16;  // 8-bit differences
+// The fewest disparities a left-band column searches: with fewer candidates, the uniqueness
+// test has too few rivals to mean anything (block_matcher.hpp).
+constexpr int kMinBand = 16;
 constexpr float kInvalid = -1.f;
 using Cost = BlockMatcher::Cost;
 constexpr Cost kMaxCost = 0x7FFF;
@@ -76,7 +79,7 @@ void cost_column(std::uint8_t l, const std::uint8_t* __restrict r, std::uint8_t 
 
 // One left column's block costs from the previous column's (adds the column sums entering the
 // block, subtracts those leaving). kLeast: returns the least cost and its first disparity (the
-// columns of the left band, which have no disparity of their own, skip that).
+// columns of the left band search fewer disparities: slide_band).
 struct Least {
   Cost cost;
   int at;
@@ -126,6 +129,24 @@ void offer(const Cost* __restrict cost, Cost* __restrict right_cost, int nd) {
 #pragma GCC unroll 1
     for (int i = 0; i < kLanes; ++i) right_cost[k + i] = std::min(right_cost[k + i], cost[k + i]);
   }
+}
+
+// slide<true> for a column of the left band, whose costs past disparity n - 1 pair it with
+// columns left of the right image: all nd costs slid (the right view's matches want them), the
+// least over the first n. Scalar: the band is a few dozen columns of a row.
+Least slide_band(const Cost* prev, const Cost* in, const Cost* out, Cost* cost, int nd, int n) {
+  slide<false>(prev, in, out, cost, nd);
+  Least l{kMaxCost, 0};
+  for (int d = 0; d < n; ++d)
+    if (cost[d] < l.cost) l = {cost[d], d};
+  return l;
+}
+
+// How many of the first n disparities cost more than `limit` (a band column's).
+int count_above_band(const Cost* cost, Cost limit, int n) {
+  int above = 0;
+  for (int d = 0; d < n; ++d) above += cost[d] > limit ? 1 : 0;
+  return above;
 }
 
 // How many disparities cost more than `limit`.
@@ -226,6 +247,11 @@ void BlockMatcher::add_cost_row(const cv::Mat& right, int y_new, int y_old) {
 void BlockMatcher::match_row(float* out) {
   const int w = size_.width, nd = nd_, r = radius_;
   const int first = nd - 1 + r, last = w - 1 - r;  // columns that see the whole search range
+  // The left band, columns r .. first - 1, searches the disparities it can see, 0 .. x - r (the
+  // block's left edge x - r meets the right image's column 0 at d = x - r), from kMinBand of
+  // them on; see block_matcher.hpp.
+  const int band = std::min(first, r + kMinBand - 1);
+  auto seen_disparities = [&](int x) { return std::min(nd, x - r + 1); };
   // Disparities, in whole lanes, of band column x that pair it with a right column.
   auto band_disparities = [&](int x) { return std::min(nd, ((x - r) / kLanes + 1) * kLanes); };
   const DisparityParams& p = params_;
@@ -250,11 +276,12 @@ void BlockMatcher::match_row(float* out) {
     const Cost* gone = leaving >= 0 ? sums + static_cast<std::size_t>(leaving) * nd : zeros_.data();
     Cost* cost = costs + static_cast<std::size_t>(x) * nd;
     texture += texture_cols_[x + r] - (leaving >= 0 ? texture_cols_[leaving] : 0);
-    if (x < first) {
+    if (x < band) {
       slide<false>(prev, in, gone, cost, nd);
       continue;
     }
-    const Least l = slide<true>(prev, in, gone, cost, nd);
+    const Least l = x < first ? slide_band(prev, in, gone, cost, nd, seen_disparities(x))
+                              : slide<true>(prev, in, gone, cost, nd);
     row_least_[x] = l.cost;
     // Textureless blocks are out before the uniqueness pass.
     row_disp_[x] = static_cast<std::int16_t>(texture < p.texture_threshold ? -1 : l.at);
@@ -271,17 +298,18 @@ void BlockMatcher::match_row(float* out) {
   // Uniqueness: other disparities as good as the best, within the margin, are ambiguity; the
   // best's own neighbours are the same minimum seen half a pixel off. Branch-free: whether a
   // column passes is as good as random, and a mispredicted branch costs more than this.
-  for (int x = first; x <= last; ++x) {
+  for (int x = band; x <= last; ++x) {
     const int best = row_disp_[x];
     if (best < 0) continue;
     const Cost* c = costs + static_cast<std::size_t>(x) * nd;
     const int least = row_least_[x];
     const auto limit =
         static_cast<Cost>(std::min<int>(least + least * p.uniqueness / 100, kMaxCost));
-    const int has_prev = best > 0, has_next = best < nd - 1;
+    const int n = x < first ? seen_disparities(x) : nd;
+    const int has_prev = best > 0, has_next = best < n - 1;
     const int prev = c[best - has_prev], next = c[best + has_next];
-    const int rivals = nd - count_above(c, limit, nd) - 1 - (has_prev & (prev <= limit)) -
-                       (has_next & (next <= limit));
+    const int above = x < first ? count_above_band(c, limit, n) : count_above(c, limit, nd);
+    const int rivals = n - above - 1 - (has_prev & (prev <= limit)) - (has_next & (next <= limit));
     row_disp_[x] = static_cast<std::int16_t>(rivals > 0 ? -1 : best);
     // Parabola through the best cost and its neighbours; its vertex is divided out below, where
     // the divisions overlap. No neighbour: no offset.
@@ -297,7 +325,7 @@ void BlockMatcher::match_row(float* out) {
   // and outside the tolerance, the match stands. Then the subpixel offset.
   const int tolerance = p.disp12_max_diff;
   const int margin = 100 + p.uniqueness;
-  for (int x = first; x <= last; ++x) {
+  for (int x = band; x <= last; ++x) {
     const int d = row_disp_[x];
     bool agree = d >= 0;
     if (agree && tolerance >= 0) {

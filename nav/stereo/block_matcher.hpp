@@ -21,6 +21,16 @@
 //     had to clear;
 //  4. subpixel: parabola through the best cost and its neighbours;
 //  5. speckle filter (SpeckleFilter below), speckle_window and speckle_range.
+// The left band: a left column x < num_disparities - 1 + r (r = block_size / 2) cannot see the
+// whole search range, only disparities 0 .. x - r. StereoBM leaves the band invalid: at 160x120
+// with 48 disparities that is 47 of 160 columns, the left 20 degrees of a 66 degree camera,
+// where the robot saw nothing it was about to turn into (course 2's scrub border on the
+// inside of its left turn: 4 bumps in 120 s, 2 when 16 disparities narrowed the band). So a
+// band column searches what it sees, from 16 disparities on (x >= r + 15: at 160x120, what
+// is >= 1 m away), with the same rejects over that range. A nearer point there, whose true
+// disparity is out of range, has no match of its own; its best in range is a wrong one that
+// the left-right check vetoes, because the right column it points to has its own match, a
+// better one, in range (the right column j = x - d >= r sees all its disparities).
 // Costs are signed 16-bit: block_size^2 * 2 * prefilter_cap must stay <= 32767 (checked).
 // Single-threaded, on the caller's thread.
 #include <cstdint>
@@ -66,8 +76,8 @@ class BlockMatcher {
   BlockMatcher(cv::Size size, const DisparityParams& params);
 
   // left, right: rectified CV_8UC1 images of size(). disparity: CV_32F of size(), in pixels;
-  // -1 where invalid (rejected, filtered, the border of block_size / 2 and the left band of
-  // num_disparities - 1 columns that cannot see the whole search range); 0 is disparity 0
+  // -1 where invalid (rejected, filtered, the border of block_size / 2, and the left band's
+  // first columns, which see fewer than 16 disparities); 0 is disparity 0
   // (infinitely far), which callers also treat as invalid. Created only when its size or type
   // differs. Throws std::invalid_argument on a wrong size or type.
   void compute(const cv::Mat& left, const cv::Mat& right, cv::Mat& disparity);

@@ -26,8 +26,14 @@ struct DisparityParams {
   // Odd; BM and rt_bm 5..255, SGBM 1..255. rt_bm's 16-bit costs also need
   // block_size^2 * 2 * prefilter_cap <= 32767 (block_size <= 21 at prefilter_cap 31).
   int block_size = 9;
-  int uniqueness = 10;      // percent margin of the best match over the second best, 0..100
-  int speckle_window = 50;  // blobs of fewer pixels are removed (0 = no speckle filter)
+  int uniqueness = 10;  // percent margin of the best match over the second best, 0..100
+  // Blobs of fewer pixels are removed (0 = no speckle filter). 200, not OpenCV's usual 50: at
+  // 160x120 the trunks of a treeline against the sky mismatch in blobs of 60-150 pixels at
+  // 10-20 px, which put points 0.7-1.5 m ahead at 0.5-0.9 m high, an obstacle right in front
+  // that the camera cannot look at again (it sees the ground from 1.3 m on): on course 2 the
+  // robot turned away from the free trail at the corner, every run. A real obstacle's blob
+  // runs into the ground at its foot (within speckle_range), so this filter keeps it.
+  int speckle_window = 200;
   // Largest disparity step (pixels) inside one blob. In pixels for every matcher: StereoBM
   // takes this in 1/16 px and StereoSGBM in pixels, and the engine converts.
   int speckle_range = 2;
@@ -51,8 +57,9 @@ class DisparityEngine {
   DisparityEngine& operator=(DisparityEngine&&) noexcept;
 
   // left, right: rectified CV_8UC1 or CV_8UC3 (BGR) images of size(). disparity: CV_32F of
-  // size(), in pixels; values <= 0 are invalid (no match, filtered, or the left band of
-  // num_disparities columns that has nothing to match against). Created only when its size or
+  // size(), in pixels; values <= 0 are invalid (no match, filtered, or the left band that
+  // cannot see the whole search range: OpenCV's matchers leave all num_disparities columns of
+  // it invalid, rt_bm only its first 16 + block_size / 2). Created only when its size or
   // type differs, so this code allocates nothing per call, nor does rt_bm; OpenCV's matchers
   // do, whatever is reused (OpenCV 4.6, 320x240, per call: BM 10 operator new + 1 malloc, SGBM
   // 3-way 26 + 10; small block lists and stripe buffers, see test_stereo_allocations.cpp).

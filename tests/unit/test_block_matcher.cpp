@@ -184,6 +184,41 @@ TEST(BlockMatcherSynthetic, ConstantShiftComesBack) {
   }
 }
 
+// The left band (columns 4 .. 50 at 48 disparities, block 9): a column u searches 0 .. u - 4,
+// from u = 19 on. Where the true shift is in that range it comes back as in the middle of the
+// image; where it is not, the column has no match of its own and must say so, not offer the
+// best wrong one.
+TEST(BlockMatcherSynthetic, LeftBandMatchesWhatItSeesAndRefusesTheRest) {
+  const cv::Size size(200, 120);
+  for (double shift : {6.0, 13.0, 22.5, 30.4}) {
+    const cv::Mat left = texture(size, 1.2, 9), right = shifted(left, shift);
+    BlockMatcher matcher(size, rt_bm(48));
+    cv::Mat disp;
+    matcher.compute(left, right, disp);
+    long in_range = 0, good = 0, out_of_range = 0, wrong = 0, narrow = 0;
+    for (int v = 4; v < size.height - 4; ++v)
+      for (int u = 4; u < 47 + 4; ++u) {
+        const float d = disp.at<float>(v, u);
+        const bool matched = d > 0;
+        if (u < 19) {
+          narrow += matched;              // fewer than 16 disparities: never matched
+        } else if (u - 4 >= shift + 1) {  // the shift and its subpixel neighbour in range
+          ++in_range;
+          good += matched && std::abs(d - shift) < 0.5;
+        } else if (u - 4 < shift - 1) {
+          ++out_of_range;
+          wrong += matched;
+        }
+      }
+    std::printf("shift %5.2f: band in range %ld, %ld right; out of range %ld, %ld matched\n", shift,
+                in_range, good, out_of_range, wrong);
+    EXPECT_EQ(narrow, 0) << shift;
+    EXPECT_GE(good, in_range * 95 / 100) << shift;
+    EXPECT_LE(wrong, out_of_range / 100) << shift;
+    EXPECT_GT(shift < 20 ? in_range : out_of_range, 0) << shift;
+  }
+}
+
 // A flat patch (no texture at all), a faint one (texture well below the strong dots') and a
 // patch of vertical stripes every 6 px (identical costs every 6 disparities) in random dots.
 TEST(BlockMatcherSynthetic, TextureAndUniquenessReject) {

@@ -143,6 +143,10 @@ TEST(SimRobot, CollisionStopsTheRobotAndCountsOneBump) {
   EXPECT_EQ(t.bumps, 1);
   ASSERT_EQ(t.bumped.size(), 1u);
   EXPECT_LT(std::hypot(t.pose.x - 8.0, t.pose.y - 2.5), 2.0);
+  EXPECT_LT(std::hypot(t.bumped[0].at.x - t.pose.x, t.bumped[0].at.y - t.pose.y),
+            0.1);  // held there
+  EXPECT_GT(t.bumped[0].time_s, 1.0);
+  EXPECT_LE(t.bumped[0].time_s, t.time_s);
   hal::BumperState b;
   ASSERT_TRUE(r->bumper().read_latest(b));
   EXPECT_TRUE(b.pressed);

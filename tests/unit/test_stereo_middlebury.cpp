@@ -175,7 +175,9 @@ TEST(StereoMiddlebury, Aloe) {
   ASSERT_EQ(gt.size(), l.size());
   cv::Mat lo, ro, gto;
   downscale(l, r, gt, 4, lo, ro, gto);  // disparities up to 53 px
-  compare("aloe", lo, ro, gto, 64, 0.03);
+  // BM through the engine loses 3.3 points of density here to the 200-pixel speckle window
+  // (disparity.hpp: why 200) and halves bare BM's bad pixels (8.4% to 3.6%).
+  compare("aloe", lo, ro, gto, 64, 0.04);
 }
 
 TEST(StereoMiddlebury, NpzReaderChecksItsInflate) {
