@@ -251,9 +251,11 @@ void BlockMatcher::match_row(float* out) {
   // block's left edge x - r meets the right image's column 0 at d = x - r), from kMinBand of
   // them on; see block_matcher.hpp.
   const int band = std::min(first, r + kMinBand - 1);
-  auto seen_disparities = [&](int x) { return std::min(nd, x - r + 1); };
-  // Disparities, in whole lanes, of band column x that pair it with a right column.
-  auto band_disparities = [&](int x) { return std::min(nd, ((x - r) / kLanes + 1) * kLanes); };
+  auto seen_disparities = [&](int x) { return std::min(nd, x - r + 1); };  // nd from `first` on
+  // The same in whole lanes (nd is a multiple of kLanes): what column x offers the right view.
+  auto band_disparities = [&](int x) {
+    return (seen_disparities(x) + kLanes - 1) / kLanes * kLanes;
+  };
   const DisparityParams& p = params_;
   std::fill(right_cost_.begin(), right_cost_.end(), kMaxCost);
   std::fill(out, out + w, kInvalid);
@@ -305,7 +307,7 @@ void BlockMatcher::match_row(float* out) {
     const int least = row_least_[x];
     const auto limit =
         static_cast<Cost>(std::min<int>(least + least * p.uniqueness / 100, kMaxCost));
-    const int n = x < first ? seen_disparities(x) : nd;
+    const int n = seen_disparities(x);
     const int has_prev = best > 0, has_next = best < n - 1;
     const int prev = c[best - has_prev], next = c[best + has_next];
     const int above = x < first ? count_above_band(c, limit, n) : count_above(c, limit, nd);
