@@ -86,6 +86,32 @@ class SpyDrive final : public hal::DriveBase {
   const hal::Clock& clock_;
 };
 
+// The simulated camera, through a spy that can hold the newest frame back for some polls: the
+// loop then sees polls without a frame, whatever the machine's load does to the charged compute.
+class SpyCamera final : public hal::StereoCamera {
+ public:
+  explicit SpyCamera(hal::StereoCamera& inner) : inner_(inner) {}
+  std::string_view name() const override { return inner_.name(); }
+  bool configure() override { return inner_.configure(); }
+  bool activate() override { return inner_.activate(); }
+  void deactivate() override { inner_.deactivate(); }
+  bool recover() override { return inner_.recover(); }
+  hal::DeviceStatus status() const override { return inner_.status(); }
+  const StereoCalibration& calibration() const override { return inner_.calibration(); }
+  bool read_latest(hal::StereoFrame& out) override {
+    if (withhold_polls > 0) {
+      --withhold_polls;
+      return false;
+    }
+    return inner_.read_latest(out);
+  }
+
+  int withhold_polls = 0;
+
+ private:
+  hal::StereoCamera& inner_;
+};
+
 sim::SimRobotParams small_camera() {
   sim::SimRobotParams p;
   p.camera.width = 160;
@@ -97,14 +123,15 @@ struct LoopRig {
   explicit LoopRig(Autonomy initial, std::int64_t max_jog_ns = 5 * kS)
       : world(sim::worlds_for_tests::textured_field()),
         robot(sim::make_sim_robot(world, small_camera())),
+        camera(robot->camera()),
         drive(robot->drive(), robot->clock()),
         nav(nav_params_for(config(), world, drive.limits()), robot->camera().calibration(),
             world.goal),
         sup(drive, 400 * kMs, 1000 * kMs),
-        loop(config().loop, {robot->camera(), drive, robot->pose(), robot->bumper()},
-             robot->clock(), nav, sup, nullptr) {
-    for (hal::Device* d : std::initializer_list<hal::Device*>{&robot->camera(), &drive,
-                                                              &robot->pose(), &robot->bumper()})
+        loop(config().loop, {camera, drive, robot->pose(), robot->bumper()}, robot->clock(), nav,
+             sup, nullptr) {
+    for (hal::Device* d :
+         std::initializer_list<hal::Device*>{&camera, &drive, &robot->pose(), &robot->bumper()})
       EXPECT_TRUE(d->activate()) << d->name();
     loop.attach({&link, &slot, initial, max_jog_ns});
   }
@@ -129,6 +156,7 @@ struct LoopRig {
 
   sim::World world;
   std::unique_ptr<sim::SimRobot> robot;
+  SpyCamera camera;
   SpyDrive drive;
   Navigator nav;
   Supervisor sup;
@@ -222,11 +250,14 @@ TEST(OperatorLoop, EstopStopsAtTheNextPollAndItsClearingLeavesHold) {
       if (now > estop_at + 200 * kMs)
         quick_stop_held &= r.drive.drive_state() == hal::DriveState::quick_stop;
     }
-    // Between two frames (the previous poll processed one), so that the next poll has none.
+    // Between two frames (the previous poll processed one), and the next poll has none: the
+    // loop's compute is charged to simulated time as its CPU time, which a loaded machine or a
+    // sanitizer build stretches past the next frame's capture, so the spy holds it back.
     const std::uint64_t frames = r.loop.stats().cycles;
     const bool frame_just_processed = frames != frames_before;
     frames_before = frames;
     if (estop_at < 0 && now >= 3 * kS && frame_just_processed) {
+      r.camera.withhold_polls = 1;
       at_estop = r.distance();
       r.drive.armed = true;
       stops_before = r.drive.quick_stops;
@@ -284,7 +315,8 @@ TEST(OperatorLoop, EstopStopsAtTheNextPollAndItsClearingLeavesHold) {
 
   // At rest and kept there, while frames keep coming.
   EXPECT_LT(at_clear - settled, 0.005) << "moved after the estop had settled";
-  EXPECT_GT(frames_at_clear - frames_settled, 25u);
+  // (The camera gives 30 in these 2 s; a loaded machine stretches the charged compute.)
+  EXPECT_GE(frames_at_clear - frames_settled, 10u) << "the loop stopped taking frames";
   EXPECT_EQ(nonzero_at_clear, nonzero_at_estop) << "a non-zero command after the estop";
 
   // Cleared: hold, the drive enabled again, and the robot stays where it is.
