@@ -1,6 +1,9 @@
 #include "nav/core/calibration.hpp"
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
+#include <fstream>
 #include <stdexcept>
 
 #include <opencv2/core.hpp>
@@ -18,7 +21,16 @@ void write_calibration(const StereoCalibration& c, const std::string& path) {
   fs << "mount_x_m" << c.mount_x_m << "mount_y_m" << c.mount_y_m;
 }
 
+void require_readable(const std::string& path) {
+  errno = 0;
+  if (std::ifstream(path)) return;
+  const int e = errno;
+  throw std::runtime_error(path + ": cannot open for reading" +
+                           (e ? std::string(" (") + std::strerror(e) + ")" : std::string()));
+}
+
 StereoCalibration read_calibration(const std::string& path) {
+  require_readable(path);
   cv::FileStorage fs;
   try {
     fs.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML);

@@ -22,5 +22,8 @@ struct StereoCalibration {
 void write_calibration(const StereoCalibration& calib, const std::string& path);
 // Reads what write_calibration writes; errors name the file and the key.
 StereoCalibration read_calibration(const std::string& path);
+// Throws std::runtime_error "PATH: cannot open for reading (REASON)" unless the file opens.
+// Readers call it before cv::FileStorage, which would log its own failure to stderr first.
+void require_readable(const std::string& path);
 
 }  // namespace nearfar

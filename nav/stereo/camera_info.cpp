@@ -174,6 +174,7 @@ class StorageFiles {
     cv::FileStorage fs;
   };
   void open(const std::string& path) {
+    require_readable(path);
     File f{path, {}};
     try {
       f.fs.open(path, cv::FileStorage::READ);
@@ -330,7 +331,14 @@ StereoRig read_rectified_calibration(const std::string& path) {
 
 StereoRig read_stereo_calibration(const std::string& path, const std::string& right_path) {
   if (!right_path.empty()) return read_ros_camera_info(path, right_path);
-  cv::FileStorage fs(path, cv::FileStorage::READ);
+  require_readable(path);
+  // Which kind of file it is; a file FileStorage cannot parse is refused here, by name.
+  cv::FileStorage fs;
+  try {
+    fs.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path + ": not an OpenCV FileStorage file: " + e.msg);
+  }
   if (fs.isOpened() && !fs["baseline_m"].empty()) return read_rectified_calibration(path);
   return read_opencv_stereo(path);
 }

@@ -224,6 +224,17 @@ TEST_F(CameraInfo, OpenCvFileStorageErrorsNameFileAndKey) {
             std::string::npos);
 }
 
+TEST_F(CameraInfo, MissingOrUnparsableFilesAreRefusedByName) {
+  const std::string absent = path("absent.yaml");
+  const std::string why = absent + ": cannot open for reading (No such file or directory)";
+  EXPECT_EQ(error_of([&] { read_stereo_calibration(absent); }), why);
+  EXPECT_EQ(error_of([&] { read_calibration(absent); }), why);
+  EXPECT_EQ(error_of([&] { read_opencv_stereo(absent); }), why);
+  const std::string garbage = write("garbage.yaml", "foo: [1, 2\n  bar: }\n");
+  const std::string e = error_of([&] { read_stereo_calibration(garbage); });
+  EXPECT_EQ(e.rfind(garbage + ": not an OpenCV FileStorage file: ", 0), 0u) << e;
+}
+
 TEST_F(CameraInfo, NearfarCalibrationIsIdentity) {
   StereoCalibration c;
   c.width = 320;

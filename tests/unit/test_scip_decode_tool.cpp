@@ -234,5 +234,6 @@ TEST(ScipDecodeTool, ACaptureCutShortOrGarbageExits2) {
 
   r = run_tool("/nonexistent/capture");
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("cannot open"), std::string::npos) << r.err;
+  // The input's error alone: the usage is for command lines of the wrong shape.
+  EXPECT_EQ(r.err, "nearfar-tool: /nonexistent/capture: cannot open\n");
 }

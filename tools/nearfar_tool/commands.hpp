@@ -6,6 +6,13 @@
 
 namespace nearfar::tool {
 
+// A command line of the wrong shape (unknown command or option, missing or malformed value):
+// main prints the usage after it. Errors in the inputs themselves (a file that does not open or
+// does not parse) are other exceptions, printed alone so that they are the last line seen.
+struct UsageError : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
 class Args {
  public:
   Args(int argc, char** argv, int first);

@@ -106,14 +106,12 @@ int farod_extract_command(const std::string& log_dir, const std::string& out_dir
                           const Args& args) {
   const double every_d = args.number_or("--every", 2);
   if (!(every_d >= 1) || every_d != std::floor(every_d) || every_d > 1000)
-    throw std::invalid_argument("--every: must be an integer in 1..1000, got " +
-                                args.get_or("--every", ""));
+    throw UsageError("--every: must be an integer in 1..1000, got " + args.get_or("--every", ""));
   const auto every = static_cast<std::int64_t>(every_d);
   // nav.farod.width of the firmware configuration: FAR-OD sees the left image at 320x240.
   const double width_d = args.number_or("--width", 320);
   if (!(width_d >= 16) || width_d != std::floor(width_d))
-    throw std::invalid_argument("--width: must be an integer >= 16, got " +
-                                args.get_or("--width", ""));
+    throw UsageError("--width: must be an integer >= 16, got " + args.get_or("--width", ""));
   const std::string config_path = args.get_or("--config", "");
   const firmware::RobotConfig config = firmware::load_robot_config(config_path);
   const firmware::NavParams& np = config.nav;

@@ -12,15 +12,15 @@ namespace nearfar::tool {
 Args::Args(int argc, char** argv, int first) {
   for (int i = first; i < argc; ++i) {
     const std::string k = argv[i];
-    if (k.rfind("--", 0) != 0) throw std::invalid_argument("unexpected argument '" + k + "'");
-    if (i + 1 >= argc) throw std::invalid_argument(k + ": needs a value");
+    if (k.rfind("--", 0) != 0) throw UsageError("unexpected argument '" + k + "'");
+    if (i + 1 >= argc) throw UsageError(k + ": needs a value");
     values_[k] = argv[++i];
   }
 }
 
 std::string Args::get(const std::string& key) const {
   const auto it = values_.find(key);
-  if (it == values_.end()) throw std::invalid_argument("missing " + key);
+  if (it == values_.end()) throw UsageError("missing " + key);
   return it->second;
 }
 
@@ -34,7 +34,7 @@ double Args::number_or(const std::string& key, double fallback) const {
   if (it == values_.end()) return fallback;
   char* end = nullptr;
   const double v = std::strtod(it->second.c_str(), &end);
-  if (end == it->second.c_str() || *end) throw std::invalid_argument(key + ": expected a number");
+  if (end == it->second.c_str() || *end) throw UsageError(key + ": expected a number");
   return v;
 }
 
@@ -70,26 +70,29 @@ int main(int argc, char** argv) {
   try {
     const std::string cmd = argv[1];
     if (cmd == "scip-decode") {  // a positional FILE, which Args does not take
-      if (argc != 3) throw std::invalid_argument("scip-decode takes exactly one FILE");
+      if (argc != 3) throw nearfar::tool::UsageError("scip-decode takes exactly one FILE");
       return nearfar::tool::scip_decode_command(argv[2]);
     }
     if (cmd == "hash-password") {
-      if (argc != 2) throw std::invalid_argument("hash-password takes no arguments");
+      if (argc != 2) throw nearfar::tool::UsageError("hash-password takes no arguments");
       return nearfar::tool::hash_password_command();
     }
     if (cmd == "farod-extract") {  // two positionals, then options
       if (argc < 4 || std::string(argv[2]).rfind("--", 0) == 0 ||
           std::string(argv[3]).rfind("--", 0) == 0)
-        throw std::invalid_argument("farod-extract takes LOGDIR OUTDIR before its options");
+        throw nearfar::tool::UsageError("farod-extract takes LOGDIR OUTDIR before its options");
       return nearfar::tool::farod_extract_command(argv[2], argv[3],
                                                   nearfar::tool::Args(argc, argv, 4));
     }
     const nearfar::tool::Args args(argc, argv, 2);
     if (cmd == "stereo") return nearfar::tool::stereo_command(args);
     if (cmd == "can-up") return nearfar::tool::can_up_command(args);
-    throw std::invalid_argument("unknown command '" + cmd + "'");
-  } catch (const std::exception& e) {
+    throw nearfar::tool::UsageError("unknown command '" + cmd + "'");
+  } catch (const nearfar::tool::UsageError& e) {
     std::fprintf(stderr, "nearfar-tool: %s\n%s", e.what(), usage);
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "nearfar-tool: %s\n", e.what());
     return 2;
   }
 }

@@ -72,7 +72,7 @@ int stereo_command(const Args& args) {
   else if (algo == "sgbm")
     dp.algo = DisparityParams::Algo::sgbm;
   else if (algo != "rt_bm")
-    throw std::invalid_argument("--algorithm: must be rt_bm, bm or sgbm");
+    throw UsageError("--algorithm: must be rt_bm, bm or sgbm");
   dp.num_disparities = static_cast<int>(args.number_or("--num-disparities", dp.num_disparities));
   dp.validate();
   DisparityEngine engine(dp, lr.size());
