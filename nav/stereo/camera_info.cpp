@@ -128,6 +128,17 @@ cv::Mat projection_offset(const cv::Mat& P) {
 
 // ---- OpenCV FileStorage --------------------------------------------------------------------
 
+// Opens `path` for reading into `fs`; errors name the file.
+void open_storage(cv::FileStorage& fs, const std::string& path) {
+  require_readable(path);
+  try {
+    fs.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path + ": not an OpenCV FileStorage file: " + e.msg);
+  }
+  if (!fs.isOpened()) throw std::runtime_error(path + ": cannot open for reading");
+}
+
 class StorageFiles {
  public:
   StorageFiles(const std::string& a, const std::string& b) {
@@ -174,14 +185,8 @@ class StorageFiles {
     cv::FileStorage fs;
   };
   void open(const std::string& path) {
-    require_readable(path);
     File f{path, {}};
-    try {
-      f.fs.open(path, cv::FileStorage::READ);
-    } catch (const cv::Exception& e) {
-      throw std::runtime_error(path + ": not an OpenCV FileStorage file: " + e.msg);
-    }
-    if (!f.fs.isOpened()) throw std::runtime_error(path + ": cannot open for reading");
+    open_storage(f.fs, path);
     files_.push_back(std::move(f));
   }
   std::vector<File> files_;
@@ -331,15 +336,9 @@ StereoRig read_rectified_calibration(const std::string& path) {
 
 StereoRig read_stereo_calibration(const std::string& path, const std::string& right_path) {
   if (!right_path.empty()) return read_ros_camera_info(path, right_path);
-  require_readable(path);
-  // Which kind of file it is; a file FileStorage cannot parse is refused here, by name.
-  cv::FileStorage fs;
-  try {
-    fs.open(path, cv::FileStorage::READ);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(path + ": not an OpenCV FileStorage file: " + e.msg);
-  }
-  if (fs.isOpened() && !fs["baseline_m"].empty()) return read_rectified_calibration(path);
+  cv::FileStorage fs;  // which kind of file it is
+  open_storage(fs, path);
+  if (!fs["baseline_m"].empty()) return read_rectified_calibration(path);
   return read_opencv_stereo(path);
 }
 
