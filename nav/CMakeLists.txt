@@ -29,3 +29,13 @@ foreach(dep "ground:stereo" "fastod:ground" "fastod:map" "plan:map" "vfh:fusion"
     target_link_libraries(nearfar_${_a} PUBLIC nearfar_${_b})
   endif()
 endforeach()
+
+# The block matcher is the loop's hot kernel: instrumented, it computes some 30 times slower
+# (158 ms a frame against 5.5 ms at 320x240), which drives the sanitised build's loop at 8 Hz
+# with captures 330 ms old, past the 300 ms deadline that its HIL tests hold it to. So the
+# library's copy, which the firmware links, is built optimised and uninstrumented in a sanitised
+# build; its own unit tests compile it again, instrumented (tests/unit/CMakeLists.txt).
+if(NEARFAR_SANITIZE)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/stereo/block_matcher.cpp
+    PROPERTIES COMPILE_OPTIONS "-O2;-fno-sanitize=all")
+endif()

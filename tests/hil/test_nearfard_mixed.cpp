@@ -52,8 +52,12 @@ TEST(NearfardMixed, DrivesCourse1ThroughTheRealDriversAsWellAsThePureSimulator) 
   ASSERT_NE(js_sim.find("\"reached_goal\": true"), std::string::npos) << js_sim;
   EXPECT_NE(js.find("\"reached_goal\": true"), std::string::npos) << js << mixed.output;
   EXPECT_LE(json_number(js, "crashes"), json_number(js_sim, "crashes")) << js;
-  // As good as the pure simulator: the drivers add a cycle or two of latency, not a detour.
-  EXPECT_LE(json_number(js, "time_s"), 1.2 * json_number(js_sim, "time_s")) << js << js_sim;
+  // As good as the pure simulator: the drivers add a cycle or two (66.7 ms each) of latency...
+  EXPECT_LE(json_number(js, "p99"), json_number(js_sim, "p99") + 2 * 66.7) << js << js_sim;
+  // ...and no detour beyond the spread of the simulator's own runs. Lockstep charges measured CPU
+  // time, so no two runs drive alike: 16 pairs of these runs took 99-134 s, the 134 s one a pure
+  // simulator run that went 81 m where the rest went 63-69 m. A single pair's ratio carries that.
+  EXPECT_LE(json_number(js, "time_s"), 1.4 * json_number(js_sim, "time_s")) << js << js_sim;
   EXPECT_EQ(json_number(js, "deadline_misses"), 0) << js;
   // Both devices came up through their drivers and stayed up.
   EXPECT_GE(event_time(mixed.output, "laser", "active", 0), 0) << mixed.output;
