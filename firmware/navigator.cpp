@@ -7,6 +7,23 @@
 
 namespace nearfar::firmware {
 
+namespace {
+
+// Vision: the fan's rays in the camera's view end at ground nobody has seen, from a range step
+// past where the camera's view of the ground begins (1.58 m for the shipped mount); the robot
+// turns to look along the others before it drives them. Fused and laser: VFH+ on the laser's
+// 240-degree grid does the tactics, and the fan only aims it.
+RayCastParams fan_params(const NavParams& p, const StereoCalibration& camera) {
+  RayCastParams r = p.rays;
+  if (p.near.mode == NearMode::vision && camera.fx > 0) {
+    r.seen_from_m = seen_ground_from_m(camera) + p.vehicle_map.range_step_m;
+    r.view_half_deg = rad2deg(std::atan(0.5 * camera.width / camera.fx));
+  }
+  return r;
+}
+
+}  // namespace
+
 Navigator::Navigator(const NavParams& params, const StereoCalibration& camera, Vec2 goal_world)
     : p_(params),
       goal_(goal_world),
@@ -21,7 +38,7 @@ Navigator::Navigator(const NavParams& params, const StereoCalibration& camera, V
       fastod_(params.fastod, params.vehicle_map),
       vmap_(params.vehicle_map),
       gmap_(params.global_map),
-      caster_(params.rays),
+      caster_(fan_params(params, camera)),
       astar_(params.astar),
       steering_(params.steering),
       maneuver_(params.maneuver) {

@@ -11,11 +11,20 @@ RayCaster::RayCaster(const RayCastParams& params) : p_(params) {
   if (p_.rays < 1 || p_.rays > RayFan::kMaxRays)
     throw std::invalid_argument("ray caster: rays must be 1.." + std::to_string(RayFan::kMaxRays) +
                                 " (got " + std::to_string(p_.rays) + ")");
-  if (!(p_.max_range_m > 0) || !(p_.robot_half_width_m >= 0) || !(p_.margin_m >= 0))
+  if (!(p_.max_range_m > 0) || !(p_.robot_half_width_m >= 0) || !(p_.margin_m >= 0) ||
+      !(p_.seen_from_m >= 0) || !(p_.min_seen_m >= 0) || !(p_.view_half_deg >= 0))
     throw std::invalid_argument(
-        "ray caster: max_range_m must be > 0, robot_half_width_m and margin_m >= 0");
+        "ray caster: max_range_m must be > 0, robot_half_width_m, margin_m, seen_from_m, "
+        "min_seen_m and view_half_deg >= 0");
   if (!(p_.lethal_cost > 0.f && p_.lethal_cost <= 1.f))
     throw std::invalid_argument("ray caster: lethal_cost must be in (0, 1]");
+}
+
+double seen_ground_from_m(const StereoCalibration& c) {
+  if (!(c.fy > 0) || c.height < 1) return 0.0;
+  const double down = deg2rad(c.camera_pitch_deg) + std::atan((c.height - 1 - c.cy) / c.fy);
+  if (!(down > 1e-3) || !(c.camera_height_m > 0)) return 0.0;
+  return c.mount_x_m + c.camera_height_m / std::tan(std::min(down, 0.5 * kPi));
 }
 
 void RayCaster::cast(const VehicleMap& vm, RayFan& out) const {
@@ -24,6 +33,7 @@ void RayCaster::cast(const VehicleMap& vm, RayFan& out) const {
   const double range = std::min(p_.max_range_m, vm.params().range_m);
   const double hw = p_.robot_half_width_m + p_.margin_m;
   const double rstep = vm.params().range_step_m, astep = deg2rad(vm.params().angle_step_deg);
+  const double view_half = deg2rad(p_.view_half_deg);
   std::array<double, RayFan::kMaxRays> cs{}, sn{};
   out.count = n;
   out.stamp_ns = vm.stamp_ns;
@@ -62,6 +72,14 @@ void RayCaster::cast(const VehicleMap& vm, RayFan& out) const {
   // Cost pass: the mean along each ray's line up to where it stops.
   for (int i = 0; i < n; ++i) {
     Ray& ray = out.ray[i];
+    ray.unlooked = p_.seen_from_m > 0 && std::abs(ray.heading_rad) > view_half;
+    for (double s = p_.seen_from_m; p_.seen_from_m > 0 && !ray.unlooked && s < ray.free_m;
+         s += rstep) {
+      int a, r;
+      if (vm.cell_of(s * cs[i], s * sn[i], a, r) && vm.confidence(a, r) > 0.f) continue;
+      ray.free_m = s < p_.seen_from_m + p_.min_seen_m ? 0.0 : s;
+      break;
+    }
     double sum_cost = 0, sum_conf = 0;
     int samples = 0;
     for (double s = 0.5 * rstep; s < ray.free_m; s += rstep) {

@@ -57,6 +57,10 @@ DriveDecision Steering::decide(const RayFan& fan, const Candidates& c, int chose
   d.blocked = false;
   d.ray = c.ray[chosen];
   d.heading_rad = r.heading_rad;
+  if (r.unlooked) {  // look before driving: turn on the spot until the camera sees the way
+    d.turn_rate_radps = r.heading_rad < 0 ? -p_.turn_rate_radps : p_.turn_rate_radps;
+    return d;
+  }
   // The arc tangent to the robot's heading through the ray's point at the lookahead.
   const double look = std::max(1e-3, std::min(p_.lookahead_m, r.free_m));
   d.curvature =

@@ -60,9 +60,10 @@ class Steering {
 
   // Follows candidate `chosen` (the global planner's best_start; -1 when there is no plan:
   // then the free ray closest to goal_bearing_rad, robot frame). Speed grows with the ray's
-  // free length and falls with its cost. With no candidate the robot is blocked: it turns in
-  // place towards the ray that is free the longest (ties: nearest the goal bearing), left
-  // when that ray is straight ahead. Maneuver handles being blocked for long.
+  // free length and falls with its cost. An unlooked ray is turned to on the spot, not driven. With
+  // no candidate the robot is blocked: it turns in place towards the ray that is free the longest
+  // (ties: nearest the goal bearing), left when that ray is straight ahead. Maneuver handles being
+  // blocked for long.
   DriveDecision decide(const RayFan& fan, const Candidates& c, int chosen,
                        double goal_bearing_rad) const;
 

@@ -83,12 +83,101 @@ TEST(RayCaster, GapNarrowerThanRobotBlocksWiderPasses) {
   EXPECT_TRUE(fan.ray[0].hit);
 }
 
+// What a camera with a 66-degree view (the fan is 100 degrees wide) saw: ground from 1.6 to
+// 4 m; with post_ahead, a post 2.5 m dead ahead.
+VehicleMap wedge_seen_by_the_camera(bool post_ahead) {
+  VehicleMap vm;
+  for (int a = 0; a < vm.angles(); ++a)
+    for (int r = 0; r < vm.ranges() && vm.range_of(r) < 4.0; ++r) {
+      const Vec2 c = vm.centre_of(a, r);
+      const bool post = post_ahead && std::hypot(c.x - 2.5, c.y) < 0.1;
+      if (vm.range_of(r) >= 1.6 && std::abs(std::atan2(c.y, c.x)) < deg2rad(33))
+        vm.write(a, r, post ? 1.f : 0.f, 1.f);
+    }
+  return vm;
+}
+
+TEST(RayCaster, RaysEndAtGroundNobodyHasSeenWhenAskedTo) {
+  const VehicleMap vm = wedge_seen_by_the_camera(false);
+  RayFan fan;
+  RayCaster{}.cast(vm, fan);  // by default, unseen ground does not end a ray
+  for (int i = 0; i < fan.count; ++i) EXPECT_DOUBLE_EQ(fan.ray[i].free_m, 5.0) << i;
+
+  RayCastParams p;
+  p.seen_from_m = 1.7;
+  RayCaster{p}.cast(vm, fan);
+  const double step = vm.params().range_step_m;
+  for (int i = 0; i < fan.count; ++i) {
+    const Ray& r = fan.ray[i];
+    EXPECT_FALSE(r.hit) << i;
+    if (std::abs(r.heading_rad) < deg2rad(30)) {
+      EXPECT_NEAR(r.free_m, 4.0, step) << i;  // to where the camera's wedge ends
+      EXPECT_NEAR(r.end.x, r.free_m * std::cos(r.heading_rad), 1e-9) << i;
+    } else if (std::abs(r.heading_rad) > deg2rad(34)) {
+      EXPECT_EQ(r.free_m, 0.0) << i;  // nothing seen past 1.7 m: no candidate
+    }
+  }
+  // A ray that sees less than min_seen_m past seen_from_m is no candidate either.
+  p.seen_from_m = 3.7;
+  RayCaster{p}.cast(vm, fan);
+  EXPECT_EQ(fan.ray[25].free_m, 0.0);
+  p.min_seen_m = 0.1;
+  RayCaster{p}.cast(vm, fan);
+  EXPECT_NEAR(fan.ray[25].free_m, 4.0, step);
+  // An obstacle nearer than the unseen ground still ends the ray there.
+  p = {};
+  p.seen_from_m = 1.7;
+  RayCaster{p}.cast(wedge_seen_by_the_camera(true), fan);
+  EXPECT_TRUE(fan.ray[25].hit);
+  EXPECT_LT(fan.ray[25].free_m, 2.5);
+  for (int i = 0; i < fan.count; ++i) EXPECT_FALSE(fan.ray[i].unlooked) << i;
+
+  // With the camera's view given, the rays outside it are unlooked instead: free as far as
+  // obstacles allow, for the global planner to choose and Steering to turn to.
+  p.view_half_deg = 33;
+  RayCaster{p}.cast(vm, fan);
+  for (int i = 0; i < fan.count; ++i) {
+    const Ray& r = fan.ray[i];
+    EXPECT_EQ(r.unlooked, std::abs(r.heading_rad) > deg2rad(33)) << i;
+    if (r.unlooked) {
+      EXPECT_DOUBLE_EQ(r.free_m, 5.0) << i;
+    } else if (std::abs(r.heading_rad) < deg2rad(30)) {
+      EXPECT_NEAR(r.free_m, 4.0, step) << i;
+    }
+  }
+}
+
+TEST(RayCaster, TheCameraSeesTheGroundFromWhereItsBottomRowMeetsIt) {
+  StereoCalibration c;
+  c.width = 320;
+  c.height = 240;
+  c.fx = c.fy = 246.4;
+  c.cx = 159.5;
+  c.cy = 119.5;
+  c.mount_x_m = 0.3;
+  c.camera_height_m = 1.0;
+  c.camera_pitch_deg = 12;
+  const double down = deg2rad(12) + std::atan(119.5 / 246.4);  // 12 + 25.9 degrees
+  EXPECT_NEAR(seen_ground_from_m(c), 0.3 + 1.0 / std::tan(down), 1e-9);
+  EXPECT_NEAR(seen_ground_from_m(c), 1.58, 0.01);
+  c.camera_pitch_deg = -30;  // the bottom row looks up: it never meets the ground
+  EXPECT_EQ(seen_ground_from_m(c), 0.0);
+  c = {};  // no intrinsics
+  EXPECT_EQ(seen_ground_from_m(c), 0.0);
+}
+
 TEST(RayCaster, RejectsBadParams) {
   RayCastParams p;
   p.rays = 0;
   EXPECT_THROW(RayCaster{p}, std::invalid_argument);
   p = {};
   p.rays = RayFan::kMaxRays + 1;
+  EXPECT_THROW(RayCaster{p}, std::invalid_argument);
+  p = {};
+  p.seen_from_m = -1;
+  EXPECT_THROW(RayCaster{p}, std::invalid_argument);
+  p = {};
+  p.min_seen_m = std::nan("");
   EXPECT_THROW(RayCaster{p}, std::invalid_argument);
 }
 
@@ -331,6 +420,33 @@ TEST(Steering, ObstacleOnTheLeftTurnsRight) {
   EXPECT_FALSE(loop.fan.ray[25].free_m >= 1.5);  // straight on was blocked
   const WheelSpeeds w = to_wheels(d, 0.6, 2.0);
   EXPECT_GT(w.left_mps, w.right_mps);
+}
+
+// The goal is 45 degrees to the left, outside the camera's 66-degree view: the robot turns on
+// the spot to look that way, and drives only once it sees the ground there.
+TEST(Steering, AnUnlookedWayIsTurnedToOnTheSpotThenDriven) {
+  RayCastParams rp;
+  rp.seen_from_m = 1.7;
+  rp.view_half_deg = 33;
+  Loop loop;
+  loop.caster = RayCaster{rp};
+  const VehicleMap vm = wedge_seen_by_the_camera(false);
+  const Vec2 goal{20 * std::cos(deg2rad(45)), 20 * std::sin(deg2rad(45))};
+  DriveDecision d = loop.step(vm, {0, 0, 0}, goal);
+  EXPECT_FALSE(d.blocked);
+  EXPECT_TRUE(loop.fan.ray[d.ray].unlooked);
+  EXPECT_GT(d.heading_rad, deg2rad(33));
+  EXPECT_EQ(d.speed_mps, 0.0);
+  EXPECT_GT(d.turn_rate_radps, 0.0);
+  const WheelSpeeds w = to_wheels(d, 0.6, 2.0);
+  EXPECT_LT(w.left_mps, 0.0);
+  EXPECT_GT(w.right_mps, 0.0);
+  // Turned 40 degrees left, the same view of the ground now lies the goal's way.
+  Loop turned;
+  turned.caster = RayCaster{rp};
+  d = turned.step(vm, {0, 0, deg2rad(40)}, goal);
+  EXPECT_FALSE(turned.fan.ray[d.ray].unlooked);
+  EXPECT_GT(d.speed_mps, 0.0);
 }
 
 TEST(Steering, SpeedFallsNearObstaclesAndWithCost) {
