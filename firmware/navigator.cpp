@@ -12,11 +12,13 @@ namespace {
 // Vision: the fan's rays in the camera's view end at ground nobody has seen, from a range step
 // past where the camera's view of the ground begins (1.58 m for the shipped mount); the robot
 // turns to look along the others before it drives them. Fused and laser: VFH+ on the laser's
-// 240-degree grid does the tactics, and the fan only aims it.
+// 240-degree grid does the tactics, and the fan only aims it. A camera that never sees the
+// ground (its bottom row level or up) leaves the rule off: every ray would end at 0 m.
 RayCastParams fan_params(const NavParams& p, const StereoCalibration& camera) {
   RayCastParams r = p.rays;
-  if (p.near.mode == NearMode::vision && camera.fx > 0) {
-    r.seen_from_m = seen_ground_from_m(camera) + p.vehicle_map.range_step_m;
+  const double from = seen_ground_from_m(camera);
+  if (p.near.mode == NearMode::vision && camera.fx > 0 && from > 0) {
+    r.seen_from_m = from + p.vehicle_map.range_step_m;
     r.view_half_deg = rad2deg(std::atan(0.5 * camera.width / camera.fx));
   }
   return r;
