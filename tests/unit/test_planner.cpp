@@ -5,6 +5,7 @@
 #include <new>
 #include <vector>
 
+#include "hal/sim/renderer.hpp"
 #include "nav/map/global_map.hpp"
 #include "nav/map/vehicle_map.hpp"
 #include "nav/plan/maneuver.hpp"
@@ -148,20 +149,14 @@ TEST(RayCaster, RaysEndAtGroundNobodyHasSeenWhenAskedTo) {
 }
 
 TEST(RayCaster, TheCameraSeesTheGroundFromWhereItsBottomRowMeetsIt) {
-  StereoCalibration c;
-  c.width = 320;
-  c.height = 240;
-  c.fx = c.fy = 246.4;
-  c.cx = 159.5;
-  c.cy = 119.5;
-  c.mount_x_m = 0.3;
-  c.camera_height_m = 1.0;
-  c.camera_pitch_deg = 12;
-  const double down = deg2rad(12) + std::atan(119.5 / 246.4);  // 12 + 25.9 degrees
-  EXPECT_NEAR(seen_ground_from_m(c), 0.3 + 1.0 / std::tan(down), 1e-9);
+  sim::CameraParams shipped;  // the simulated robot's camera: the shipped mount
+  StereoCalibration c = shipped.calibration();
+  const double down = deg2rad(c.camera_pitch_deg) + std::atan((c.height - 1 - c.cy) / c.fy);
+  EXPECT_NEAR(rad2deg(down), 12 + 25.9, 0.1);  // pitch + half the vertical view
+  EXPECT_NEAR(seen_ground_from_m(c), c.mount_x_m + c.camera_height_m / std::tan(down), 1e-9);
   EXPECT_NEAR(seen_ground_from_m(c), 1.58, 0.01);
-  c.camera_pitch_deg = -30;  // the bottom row looks up: it never meets the ground
-  EXPECT_EQ(seen_ground_from_m(c), 0.0);
+  shipped.pitch_deg = -30;  // the bottom row looks up: it never meets the ground
+  EXPECT_EQ(seen_ground_from_m(shipped.calibration()), 0.0);
   c = {};  // no intrinsics
   EXPECT_EQ(seen_ground_from_m(c), 0.0);
 }
