@@ -19,7 +19,7 @@ RayCastParams fan_params(const NavParams& p, const StereoCalibration& camera) {
   const double from = seen_ground_from_m(camera);
   if (p.near.mode == NearMode::vision && camera.fx > 0 && from > 0) {
     r.seen_from_m = from + p.vehicle_map.range_step_m;
-    r.view_half_deg = rad2deg(std::atan(0.5 * camera.width / camera.fx));
+    r.view_half_deg = 0.5 * hfov_deg(camera);
   }
   return r;
 }

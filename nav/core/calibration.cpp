@@ -4,11 +4,28 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <stdexcept>
 
 #include <opencv2/core.hpp>
 
+#include "nav/core/geometry.hpp"
+
 namespace nearfar {
+
+double hfov_deg(const StereoCalibration& c) {
+  return rad2deg(2.0 * std::atan(0.5 * c.width / c.fx));
+}
+
+double vfov_deg(const StereoCalibration& c) {
+  return rad2deg(2.0 * std::atan(0.5 * c.height / c.fy));
+}
+
+double ground_line_m(double height_m, double depression_rad) {
+  if (depression_rad >= 0.5 * kPi) return 0.0;
+  if (depression_rad <= 0.0) return std::numeric_limits<double>::infinity();
+  return height_m / std::tan(depression_rad);
+}
 
 void write_calibration(const StereoCalibration& c, const std::string& path) {
   cv::FileStorage fs(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);

@@ -16,6 +16,14 @@ struct StereoCalibration {
   double disparity_px(double depth_m) const { return fx * baseline_m / depth_m; }
 };
 
+// The rectified pinhole's fields of view, degrees.
+double hfov_deg(const StereoCalibration& calib);
+double vfov_deg(const StereoCalibration& calib);
+// Where a view ray depressed `depression_rad` below the horizon meets flat ground `height_m`
+// below the camera, metres ahead of it: 0 at or past straight down, infinity at or above the
+// horizon. With the bottom image row's depression, where the camera's view of the ground begins.
+double ground_line_m(double height_m, double depression_rad);
+
 // Writes OpenCV FileStorage YAML: K (3x3), image_width, image_height, baseline_m,
 // camera_height_m, camera_pitch_deg, mount_x_m, mount_y_m. Throws std::runtime_error naming
 // the file if it cannot be written.

@@ -85,8 +85,8 @@ VisionMapParams vision_params_for(VisionMapParams v, const StereoCalibration& c)
   v.camera_y_m = c.mount_y_m;
   v.camera_height_m = c.camera_height_m;
   v.camera_pitch_deg = c.camera_pitch_deg;
-  v.hfov_deg = rad2deg(2.0 * std::atan(0.5 * c.width / c.fx));
-  v.vfov_deg = rad2deg(2.0 * std::atan(0.5 * c.height / c.fy));
+  v.hfov_deg = hfov_deg(c);
+  v.vfov_deg = vfov_deg(c);
   return v;
 }
 
@@ -121,10 +121,7 @@ VisionMap::VisionMap(const GridGeometry& grid, const VisionMapParams& params)
     throw std::invalid_argument("vision map params: camera_x_m, camera_y_m must lie in the grid");
   shadows_ = ShadowFan(g, p_.camera_x_m, p_.camera_y_m);
   // The bottom image row's depression below the horizon.
-  const double dep = p_.camera_pitch_deg + 0.5 * p_.vfov_deg;
-  near_m_ = dep >= 90.0  ? 0.0
-            : dep <= 0.0 ? std::numeric_limits<double>::infinity()
-                         : p_.camera_height_m / std::tan(deg2rad(dep));
+  near_m_ = ground_line_m(p_.camera_height_m, deg2rad(p_.camera_pitch_deg + 0.5 * p_.vfov_deg));
   const int cols = grid_.cols(), rows = grid_.rows();
   const std::size_t cells = static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows);
   visible_.assign(cells, 0);

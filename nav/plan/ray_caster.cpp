@@ -24,7 +24,7 @@ double seen_ground_from_m(const StereoCalibration& c) {
   if (!(c.fy > 0) || c.height < 1) return 0.0;
   const double down = deg2rad(c.camera_pitch_deg) + std::atan((c.height - 1 - c.cy) / c.fy);
   if (!(down > 1e-3) || !(c.camera_height_m > 0)) return 0.0;
-  return c.mount_x_m + c.camera_height_m / std::tan(std::min(down, 0.5 * kPi));
+  return c.mount_x_m + ground_line_m(c.camera_height_m, down);
 }
 
 void RayCaster::cast(const VehicleMap& vm, RayFan& out) const {
