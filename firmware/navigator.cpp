@@ -135,6 +135,36 @@ void Navigator::remember(const Pose2& pose, VehicleMap& into) {
   }
 }
 
+DriveDecision Navigator::drive(double goal_bearing, NavOutput& out) {
+  // Tactics from the vehicle map (the eyes), strategy from the global map (the memory).
+  caster_.cast(*plan_, fan_);
+  const auto decide = [&](bool looked_only) {
+    steering_.candidates(fan_, last_pose_, candidates_, looked_only);
+    int chosen = -1;
+    out.plan_reached = false;
+    if (candidates_.count > 0) {
+      const PlanResult plan = astar_.plan(gmap_, candidates_.points(), candidates_.costs(), goal_);
+      chosen = plan.best_start;
+      out.plan_reached = plan.reached;
+    }
+    return steering_.decide(fan_, candidates_, chosen, goal_bearing);
+  };
+  DriveDecision d = decide(false);
+  const bool look = !d.blocked && d.ray >= 0 && fan_.ray[d.ray].unlooked;
+  // Turning on the spot sweeps the body's corners round a circle the ray corridors never
+  // checked. Measured on course2 (fast, seed 5): a turn to look up the next leg, 0.5 m from the
+  // bush at the corner, pinned the robot's front corner in it for the rest of the run. Where the
+  // memory knows an obstacle within that circle, the robot drives what it can see instead, and
+  // with nothing in view it holds still as blocked, so that Maneuver backs it out.
+  if (look &&
+      gmap_.obstacle_within({last_pose_.x, last_pose_.y}, p_.spin_radius_m + p_.rays.margin_m,
+                            p_.rays.lethal_cost, 0.5f)) {
+    d = decide(true);
+    if (d.blocked) d.turn_rate_radps = 0.0;
+  }
+  return d;
+}
+
 void Navigator::mark_bump(const Pose2& pose) {
   // A strip as wide as the robot, just ahead of its bumper, becomes a known obstacle.
   const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
@@ -197,18 +227,9 @@ NavOutput Navigator::step(const hal::StereoFrame& frame, const hal::PoseEstimate
   // FAR-OD gets the frame with this cycle's stereo; handed over after the cycle (far_handoff).
   if (far_ && pose_ok) far_->offer(frame, cloud_, ground_, last_pose_);
   lap(kMaps);
-  // Tactics from the vehicle map (the eyes), strategy from the global map (the memory).
-  caster_.cast(*plan_, fan_);
-  steering_.candidates(fan_, last_pose_, candidates_);
-  int chosen = -1;
-  if (candidates_.count > 0) {
-    const PlanResult plan = astar_.plan(gmap_, candidates_.points(), candidates_.costs(), goal_);
-    chosen = plan.best_start;
-    out.plan_reached = plan.reached;
-  }
   const double goal_bearing =
       wrap_angle(std::atan2(goal_.y - last_pose_.y, goal_.x - last_pose_.x) - last_pose_.yaw);
-  DriveDecision d = steering_.decide(fan_, candidates_, chosen, goal_bearing);
+  DriveDecision d = drive(goal_bearing, out);
   if (near_) d = avoid(d, goal_bearing, pose_ok);
   if (bump) maneuver_.bumped(frame.left_stamp_ns, last_pose_, goal_bearing >= 0 ? 1.0 : -1.0);
   d = maneuver_.update(d, frame.left_stamp_ns, last_pose_);

@@ -70,7 +70,11 @@ struct NavParams {
   // away from. Remembered cells carry this fraction of their confidence.
   float memory_confidence = 0.5f;
   double bumper_ahead_m = 0.6;  // where a bump marks an obstacle, robot frame
-  NearParams near;              // --mode fused / laser (near_range.hpp)
+  // The circle the body sweeps turning on the spot: hypot(length, width) / 2 (robot_config sets
+  // it from body:). The look-before-driving turn is made only where the global map knows no
+  // obstacle within it plus the ray corridor's margin (Navigator::drive).
+  double spin_radius_m = 0.61;
+  NearParams near;  // --mode fused / laser (near_range.hpp)
   hal::ScannerMount laser_mount;
   FarodConfig farod;  // --mode far / far-trained (farod_worker.hpp); mode off: FAST-OD only
 };
@@ -179,6 +183,8 @@ class Navigator {
   DriveDecision avoid(DriveDecision d, double goal_bearing, bool pose_ok);
 
   void remember(const Pose2& pose, VehicleMap& into);
+  // The fan, the global planner and the steering: this frame's decision.
+  DriveDecision drive(double goal_bearing, NavOutput& out);
   // The newest far map moved to the near map's pose and merged with it; the map to plan on.
   VehicleMap* far_merge(std::int64_t now_ns, bool pose_ok);
   void mark_bump(const Pose2& pose);

@@ -1,5 +1,6 @@
 #include "firmware/robot_config.hpp"
 
+#include <cmath>
 #include <filesystem>
 
 #include "firmware/config_fields.hpp"
@@ -177,6 +178,10 @@ RobotConfig from_root(const yaml::Node& root, RobotConfig c = {},
     num(*n, "height_m", s.footprint.height, 0.1, 5);
     num(*n, "clearance_m", s.footprint.clearance, 0, 1);
   }
+  // The planner's idea of the body is the simulator's: the ray corridors are as wide as the
+  // robot, and a turn on the spot sweeps its corners.
+  c.nav.rays.robot_half_width_m = 0.5 * s.footprint.width;
+  c.nav.spin_radius_m = 0.5 * std::hypot(s.footprint.length, s.footprint.width);
   if (const yaml::Node* n = root.find("sim")) {
     n->expect_keys({"physics_dt_s", "compute_quantum_s"});
     num(*n, "physics_dt_s", s.physics_dt_s, 0.0005, 0.05);

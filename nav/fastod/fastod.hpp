@@ -17,7 +17,11 @@
 // 0.1 m cell to 5 m at 160x120, while one stray point above the band is common noise. So
 //   cost = 1                                                    if obstacle >= lethal_points
 //        = obstacle / (obstacle + ground) * obstacle / lethal_points   otherwise (0 if none)
-//   (a lone obstacle point among ground points is noise; a few alone are suspicious), and
+//   (a lone obstacle point among ground points is noise; a few alone are suspicious). Two
+//   points are lethal, not three: a porous bush's flank, seen obliquely, leaves one or two leaf
+//   points a cell among the ground its holes show. With three, course2's corner bush was
+//   mapped ~0.2 m short of its flank and the robot's front corner bumped it (2 of 10 runs,
+//   fast seed 2 and far-trained seed 5; with two, neither did). And
 //   confidence = min(1, seen / confident_points), where seen counts every point of the cell
 //   but the overhangs. Sparse far cells (flat ground at 5 m gets ~1 point per cell) thus come
 //   out less confident than dense near ones, which is also how far stereo deserves to be
@@ -41,7 +45,7 @@ struct FastOdParams {
   double obstacle_min_height_m = 0.15;  // above the robot's 0.08 m clearance, with margin
   double robot_height_m = 1.0;
   double ground_band_m = 0.08;
-  int lethal_points = 3;
+  int lethal_points = 2;
   int confident_points = 6;
 };
 

@@ -70,6 +70,27 @@ void GlobalMap::pin_obstacle(int ix, int iy) {
   pinned_[idx(ix, iy)] = 1;
 }
 
+bool GlobalMap::obstacle_within(Vec2 centre, double radius_m, float min_cost,
+                                float min_confidence) const {
+  const double half = 0.5 * p_.resolution_m;
+  const int ix0 = static_cast<int>(std::floor((centre.x - radius_m - p_.origin_x) * inv_res_));
+  const int iy0 = static_cast<int>(std::floor((centre.y - radius_m - p_.origin_y) * inv_res_));
+  const int ix1 = static_cast<int>(std::floor((centre.x + radius_m - p_.origin_x) * inv_res_));
+  const int iy1 = static_cast<int>(std::floor((centre.y + radius_m - p_.origin_y) * inv_res_));
+  for (int iy = std::max(0, iy0); iy <= std::min(p_.height - 1, iy1); ++iy) {
+    for (int ix = std::max(0, ix0); ix <= std::min(p_.width - 1, ix1); ++ix) {
+      const std::size_t i = idx(ix, iy);
+      if (cost_[i] < min_cost || conf_[i] < min_confidence || !(conf_[i] > 0.f)) continue;
+      // The nearest point of the cell's square to the centre.
+      const Vec2 c = centre_of(ix, iy);
+      const double dx = std::max(0.0, std::abs(centre.x - c.x) - half);
+      const double dy = std::max(0.0, std::abs(centre.y - c.y) - half);
+      if (dx * dx + dy * dy <= radius_m * radius_m) return true;
+    }
+  }
+  return false;
+}
+
 void GlobalMap::set_cell(int ix, int iy, float cost, float confidence, MapLayer layer) {
   if (!contains(ix, iy)) return;
   costs(layer)[idx(ix, iy)] = std::clamp(cost, 0.f, 1.f);

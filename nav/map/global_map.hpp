@@ -90,6 +90,11 @@ class GlobalMap {
   // must be able to take back as fast as they made it.
   void write(const VehicleMap& vm, const Pose2& robot_pose_world, MapLayer layer = MapLayer::kNear);
 
+  // Whether the near layer holds an obstacle (cost >= min_cost, confidence >= min_confidence)
+  // in a cell whose area comes within radius_m of the world point: what a robot turning on the
+  // spot there would sweep into. Cells off the map are unknown, not obstacles. No allocation.
+  bool obstacle_within(Vec2 centre, double radius_m, float min_cost, float min_confidence) const;
+
   // Sets a cell of a layer outright (priors, tests, replays). Out-of-map cells are ignored.
   void set_cell(int ix, int iy, float cost, float confidence, MapLayer layer = MapLayer::kNear);
   // Near layer. An obstacle the robot has touched (its bumper): lethal and fully confident for

@@ -17,7 +17,10 @@ struct RayCastParams {
   double max_range_m = 5.0;  // FAST-OD's reach; up to the vehicle map's range (40 m)
   float lethal_cost = 0.7f;  // a cell at least this costly (and seen) stops a ray
   double robot_half_width_m = 0.35;
-  double margin_m = 0.1;  // added to the half width: the swept corridor's half width
+  // Added to the half width: the swept corridor's half width. 0.2, not 0.1: the simulated
+  // bushes' leaves reach past their mapped cells: with 0.1 the robot's front corner clipped
+  // course2's corner bush in 1 of 5 far-trained runs, with 0.2 in none (README, Table 5).
+  double margin_m = 0.2;
   // > 0: a ray in the camera's view (|heading| <= view_half_deg) also ends where its line, past
   // this distance, first meets ground nobody has seen (confidence 0), and one that sees less
   // than min_seen_m of ground there is free for 0 m. The distance is where the camera's view

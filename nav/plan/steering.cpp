@@ -17,11 +17,12 @@ Steering::Steering(const SteeringParams& params) : p_(params) {
         "cost_slowdown in [0, 1], cost_weight >= 0");
 }
 
-void Steering::candidates(const RayFan& fan, const Pose2& pose, Candidates& out) const {
+void Steering::candidates(const RayFan& fan, const Pose2& pose, Candidates& out,
+                          bool looked_only) const {
   out.count = 0;
   for (int i = 0; i < fan.count; ++i) {
     const Ray& r = fan.ray[i];
-    if (r.free_m < p_.min_free_m) continue;
+    if (r.free_m < p_.min_free_m || (looked_only && r.unlooked)) continue;
     const Pose2 w = pose.compose({r.end.x, r.end.y, 0.0});
     out.world[out.count] = {w.x, w.y};
     out.cost[out.count] = r.free_m * (1.0 + p_.cost_weight * r.mean_cost);

@@ -56,7 +56,9 @@ class Steering {
   const SteeringParams& params() const { return p_; }
 
   // The ends of the rays free for at least min_free_m, placed at the robot's world pose.
-  void candidates(const RayFan& fan, const Pose2& robot_world, Candidates& out) const;
+  // looked_only leaves out the unlooked rays (the robot may not turn on the spot to look).
+  void candidates(const RayFan& fan, const Pose2& robot_world, Candidates& out,
+                  bool looked_only = false) const;
 
   // Follows candidate `chosen` (the global planner's best_start; -1 when there is no plan:
   // then the free ray closest to goal_bearing_rad, robot frame). Speed grows with the ray's

@@ -270,9 +270,10 @@ TEST(FastOd, CostAndConfidenceFollowTheCountingRule) {
                       5.f};
   };
   PointCloud cloud(100);
-  // A: 3 obstacle points -> lethal; 3 seen of 6 -> confidence 0.5.
-  for (int i = 0; i < 3; ++i) cloud.push(at(2.05, 10.5, 0.3f));
-  // B: 1 obstacle point among 3 ground points -> 1/4 * 1/3.
+  ASSERT_EQ(od.params().lethal_points, 2);
+  // A: 2 obstacle points -> lethal; 2 seen of 6 -> confidence 1/3.
+  for (int i = 0; i < 2; ++i) cloud.push(at(2.05, 10.5, 0.3f));
+  // B: 1 obstacle point among 3 ground points -> 1/4 * 1/2.
   cloud.push(at(2.05, 20.5, 0.6f));
   for (int i = 0; i < 3; ++i) cloud.push(at(2.05, 20.5, 0.02f));
   // C: 6 ground points -> free, fully confident.
@@ -282,8 +283,8 @@ TEST(FastOd, CostAndConfidenceFollowTheCountingRule) {
   cloud.push(at(2.05, -20.5, -0.3f));
   // E: only an overhang (1.2 m) -> not written.
   for (int i = 0; i < 5; ++i) cloud.push(at(2.05, 30.5, 1.2f));
-  // F: 2 obstacle points alone -> 1 * 2/3.
-  for (int i = 0; i < 2; ++i) cloud.push(at(4.05, 0.5, 0.9f));
+  // F: 1 obstacle point alone -> 1 * 1/2.
+  cloud.push(at(4.05, 0.5, 0.9f));
   od.detect(cloud, flat_ground(), map);
   auto cell = [&](double range, double deg, float& cost, float& conf) {
     int a = 0, r = 0;
@@ -294,9 +295,9 @@ TEST(FastOd, CostAndConfidenceFollowTheCountingRule) {
   float cost = 0, conf = 0;
   cell(2.05, 10.5, cost, conf);
   EXPECT_EQ(cost, 1.f);
-  EXPECT_FLOAT_EQ(conf, 0.5f);
+  EXPECT_FLOAT_EQ(conf, 1.f / 3.f);
   cell(2.05, 20.5, cost, conf);
-  EXPECT_FLOAT_EQ(cost, 0.25f / 3.f);
+  EXPECT_FLOAT_EQ(cost, 0.25f / 2.f);
   EXPECT_FLOAT_EQ(conf, 4.f / 6.f);
   cell(2.05, -10.5, cost, conf);
   EXPECT_EQ(cost, 0.f);
@@ -307,7 +308,7 @@ TEST(FastOd, CostAndConfidenceFollowTheCountingRule) {
   cell(2.05, 30.5, cost, conf);
   EXPECT_EQ(conf, 0.f);
   cell(4.05, 0.5, cost, conf);
-  EXPECT_FLOAT_EQ(cost, 2.f / 3.f);
+  EXPECT_FLOAT_EQ(cost, 0.5f);
   EXPECT_EQ(summarize(map).written, 5);
 }
 

@@ -167,6 +167,30 @@ TEST(GlobalMap, PinnedObstaclesStayThroughFreeObservations) {
   EXPECT_LT(m.cost(jx, jy), 0.5f);
 }
 
+// What a turn on the spot would sweep: a cell counts when its square comes within the radius
+// (not just its centre), and only if it is costly and confident enough; off-map is not an
+// obstacle.
+TEST(GlobalMap, ObstacleWithinARadius) {
+  GlobalMap m(small_map());
+  int ix = 0, iy = 0;
+  ASSERT_TRUE(m.cell_of(1.1, 0.1, ix, iy));  // the cell [1.0, 1.2) x [0.0, 0.2)
+  const Vec2 robot{0.0, 0.1};
+  m.set_cell(ix, iy, 0.9f, 0.8f);
+  EXPECT_FALSE(m.obstacle_within(robot, 0.95, 0.7f, 0.5f));
+  EXPECT_TRUE(m.obstacle_within(robot, 1.05, 0.7f, 0.5f));        // its near edge is 1.0 away
+  EXPECT_TRUE(m.obstacle_within({2.2, 0.1}, 1.05, 0.7f, 0.5f));   // its far edge is 1.0 away
+  EXPECT_FALSE(m.obstacle_within({1.1, 1.25}, 1.0, 0.7f, 0.5f));  // diagonal: 1.06 to its corner
+  EXPECT_TRUE(m.obstacle_within({1.3, 1.25}, 1.1, 0.7f, 0.5f));
+  EXPECT_FALSE(m.obstacle_within(robot, 1.05, 0.95f, 0.5f)) << "not costly enough";
+  EXPECT_FALSE(m.obstacle_within(robot, 1.05, 0.7f, 0.85f)) << "not sure enough";
+  m.set_cell(ix, iy, 0.5f, 1.f);
+  EXPECT_FALSE(m.obstacle_within(robot, 1.05, 0.7f, 0.5f));
+  m.pin_obstacle(ix, iy);
+  EXPECT_TRUE(m.obstacle_within(robot, 1.05, 0.7f, 0.5f));
+  EXPECT_FALSE(m.obstacle_within({-40, -40}, 5.0, 0.7f, 0.5f));  // off the map
+  EXPECT_TRUE(m.obstacle_within({-31, 0.1}, 32.2, 0.7f, 0.5f));  // partly off the map
+}
+
 // FAR-OD's maps go to their own layer: the near layer (what A* treats as walls, what the
 // navigator remembers) never sees them, they clear as fast as they fill, and pictures show
 // them only where the near layer knows nothing.

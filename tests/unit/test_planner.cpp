@@ -287,6 +287,20 @@ TEST(Steering, AnUnlookedWayIsTurnedToOnTheSpotThenDriven) {
   d = turned.step(vm, {0, 0, deg2rad(40)}, goal);
   EXPECT_FALSE(turned.fan.ray[d.ray].unlooked);
   EXPECT_GT(d.speed_mps, 0.0);
+  // Where the robot may not turn (the navigator's memory knows something within its sweep),
+  // the unlooked rays are no candidates: it drives the best way it sees.
+  Candidates all, looked;
+  Steering s;
+  s.candidates(loop.fan, {0, 0, 0}, all);
+  s.candidates(loop.fan, {0, 0, 0}, looked, true);
+  ASSERT_GT(looked.count, 0);
+  EXPECT_LT(looked.count, all.count);
+  for (int k = 0; k < looked.count; ++k) EXPECT_FALSE(loop.fan.ray[looked.ray[k]].unlooked) << k;
+  d = s.decide(loop.fan, looked, -1, std::atan2(goal.y, goal.x));
+  EXPECT_FALSE(d.blocked);
+  EXPECT_FALSE(loop.fan.ray[d.ray].unlooked);
+  EXPECT_GT(d.speed_mps, 0.0);
+  EXPECT_GT(d.heading_rad, 0.0);  // the looked ray nearest the goal's side
 }
 
 TEST(Steering, SpeedFallsNearObstaclesAndWithCost) {
@@ -334,7 +348,7 @@ TEST(Steering, AllBlockedTurnsInPlaceThenManeuverBacksUpAndTurns) {
   Loop loop;
   // A wall across 1 m ahead, a little more open on the right.
   const VehicleMap vm =
-      seen(10.0, [](double x, double y) { return x >= 1.0 + 0.05 * (y < 0) && x < 1.3; });
+      seen(10.0, [](double x, double y) { return x >= 1.0 + 0.2 * (y < 0) && x < 1.5; });
   DriveDecision d = loop.step(vm, {0, 0, 0}, {20, 0});
   ASSERT_TRUE(d.blocked);
   EXPECT_EQ(loop.cands.count, 0);

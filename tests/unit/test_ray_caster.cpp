@@ -40,7 +40,7 @@ TEST(RayCaster, WallAcrossStopsRaysAtIt) {
   RayCaster rc;
   RayFan fan;
   rc.cast(vm, fan);
-  const double hw = 0.45;
+  const double hw = rc.params().robot_half_width_m + rc.params().margin_m;
   for (int i = 0; i < fan.count; ++i) {
     const Ray& r = fan.ray[i];
     EXPECT_TRUE(r.hit) << i;
