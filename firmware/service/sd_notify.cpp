@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <thread>
 #include <utility>
 
 namespace nearfar::firmware::service {
@@ -121,7 +122,21 @@ ServiceNotifier& ServiceNotifier::operator=(ServiceNotifier&& other) noexcept {
   addr_len_ = std::exchange(other.addr_len_, 0u);
   last_op_.store(other.last_op_.exchange(nullptr));
   last_errno_.store(other.last_errno_.exchange(0));
+  stopping_.store(other.stopping_.exchange(false));
   return *this;
+}
+
+bool ServiceNotifier::watchdog() {
+  pets_in_flight_.fetch_add(1);
+  const bool ok = stopping_.load() ? !enabled_ : send("WATCHDOG=1");
+  pets_in_flight_.fetch_sub(1);
+  return ok;
+}
+
+bool ServiceNotifier::stopping() {
+  stopping_.store(true);
+  while (pets_in_flight_.load() != 0) std::this_thread::yield();
+  return send("STOPPING=1");
 }
 
 bool ServiceNotifier::send(std::string_view message) {

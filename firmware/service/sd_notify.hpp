@@ -59,8 +59,12 @@ class ServiceNotifier {
 
   // No heap allocation; never blocks.
   bool ready() { return send("READY=1"); }
-  bool watchdog() { return send("WATCHDOG=1"); }
-  bool stopping() { return send("STOPPING=1"); }
+  // After stopping(), watchdog() sends nothing (false; true if disabled): STOPPING=1 is the last,
+  // even when the supervisor thread pets while another thread stops (seen once in CI: a WATCHDOG=1
+  // sent a moment after STOPPING=1). stopping() waits, spinning, for a pet already under way to
+  // finish (one sendto); watchdog() never waits.
+  bool watchdog();
+  bool stopping();
   // "STATUS=text" with every control byte (newlines above all: they would start a new
   // assignment) replaced by a space, and text cut to 200 bytes at a UTF-8 character boundary
   // (systemctl status shows one line). No heap allocation; never blocks.
@@ -89,6 +93,10 @@ class ServiceNotifier {
   // The last send's failure: which call and its errno (0 = it succeeded).
   std::atomic<const char*> last_op_{nullptr};
   std::atomic<int> last_errno_{0};
+  // Dekker-style hand-off between watchdog() and stopping(), sequentially consistent: a pet
+  // either counts itself in before stopping_ is set (and stopping() waits for it) or sees it.
+  std::atomic<bool> stopping_{false};
+  std::atomic<int> pets_in_flight_{0};
 };
 
 }  // namespace nearfar::firmware::service

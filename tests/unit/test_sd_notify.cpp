@@ -6,11 +6,13 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "firmware/service/sd_notify.hpp"
@@ -282,6 +284,53 @@ TEST(ServiceNotifier, FullSocketMakesWatchdogFailRatherThanBlock) {
   // Once the manager reads again, pings get through.
   ASSERT_EQ(m.receive(), "WATCHDOG=1");
   EXPECT_TRUE(n.watchdog()) << n.error();
+}
+
+// STOPPING=1 is the last datagram, even with the supervisor's thread petting while another
+// thread stops the service (a WATCHDOG=1 after STOPPING=1 once failed the ServiceHil watchdog
+// test in CI).
+TEST(ServiceNotifier, NoWatchdogAfterStopping) {
+  FakeManager m(false);
+  for (int round = 0; round < 50; ++round) {
+    ServiceNotifier n(m.address(), 1000000);
+    std::atomic<bool> quit{false}, read_all{false};
+    std::atomic<int> pets{0};
+    // The manager reads as it comes, and the supervisor waits for it: an AF_UNIX datagram
+    // socket queues only a few (10 by default, net.unix.max_dgram_qlen) before sends fail with
+    // EAGAIN, and STOPPING=1 must not be the one that fails.
+    std::vector<std::string> got;
+    std::atomic<int> received{0};
+    std::thread manager([&] {
+      for (;;) {
+        const bool last = read_all.load();
+        while (!m.empty()) {
+          got.push_back(m.receive().value_or("(timeout)"));
+          ++received;
+        }
+        if (last) break;
+        std::this_thread::yield();
+      }
+    });
+    std::thread supervisor([&] {  // pets as soon as the last one was read
+      while (!quit.load()) {
+        if (n.watchdog()) ++pets;
+        while (!quit.load() && received.load() < pets.load()) std::this_thread::yield();
+      }
+    });
+    while (received.load() < 3) std::this_thread::yield();
+    const bool stopped = n.stopping();
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    quit = true;
+    supervisor.join();
+    const bool pet_after = n.watchdog();
+    read_all = true;
+    manager.join();
+    EXPECT_TRUE(stopped) << round << ": " << n.error();
+    EXPECT_FALSE(pet_after) << round;
+    ASSERT_FALSE(got.empty()) << round;
+    EXPECT_EQ(got.back(), "STOPPING=1") << round << ": " << got.size() << " datagrams";
+    EXPECT_EQ(static_cast<int>(got.size()) - 1, pets.load()) << round;
+  }
 }
 
 TEST(ServiceNotifier, SendsAllocateNothingAfterConstruction) {
