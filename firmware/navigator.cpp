@@ -9,6 +9,10 @@ namespace nearfar::firmware {
 
 namespace {
 
+// A remembered obstacle counts (brought back into the vehicle map, or keeping the robot from
+// turning on the spot) when the global map is at least this sure of it.
+constexpr float kTrustedMemory = 0.5f;
+
 // Vision: the fan's rays in the camera's view end at ground nobody has seen, from a range step
 // past where the camera's view of the ground begins (1.58 m for the shipped mount); the robot
 // turns to look along the others before it drives them. Fused and laser: VFH+ on the laser's
@@ -129,7 +133,7 @@ void Navigator::remember(const Pose2& pose, VehicleMap& into) {
       const Vec2 v = vmap_.centre_of(a, r);
       int ix, iy;
       if (!gmap_.cell_of(pose.x + c * v.x - s * v.y, pose.y + s * v.x + c * v.y, ix, iy)) continue;
-      if (gmap_.cost(ix, iy) >= lethal && gmap_.confidence(ix, iy) >= 0.5f)
+      if (gmap_.cost(ix, iy) >= lethal && gmap_.confidence(ix, iy) >= kTrustedMemory)
         into.write(a, r, gmap_.cost(ix, iy), gmap_.confidence(ix, iy) * p_.memory_confidence);
     }
   }
@@ -158,7 +162,7 @@ DriveDecision Navigator::drive(double goal_bearing, NavOutput& out) {
   // with nothing in view it holds still as blocked, so that Maneuver backs it out.
   if (look &&
       gmap_.obstacle_within({last_pose_.x, last_pose_.y}, p_.spin_radius_m + p_.rays.margin_m,
-                            p_.rays.lethal_cost, 0.5f)) {
+                            p_.rays.lethal_cost, kTrustedMemory)) {
     d = decide(true);
     if (d.blocked) d.turn_rate_radps = 0.0;
   }
