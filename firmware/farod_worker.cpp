@@ -70,6 +70,11 @@ void check_farod_files(const FarodConfig& cfg) {
   if (cfg.model.empty()) throw std::invalid_argument("nav.farod.model: no model file configured");
   (void)FeatureNet::from_file(cfg.model);
   if (!cfg.defaults.empty()) (void)load_farod_defaults(cfg.defaults);
+  // Refused now rather than when the drive ends: a warm-up drive is not cheap to repeat.
+  std::error_code ec;
+  if (!cfg.save_params.empty() && std::filesystem::is_directory(cfg.save_params, ec))
+    throw std::invalid_argument("--save-params " + cfg.save_params +
+                                ": is a directory; give the file to write");
   if (cfg.mode == FarodMode::trained) {
     if (cfg.trained_params.empty())
       throw std::invalid_argument(

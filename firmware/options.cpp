@@ -1,6 +1,7 @@
 #include "firmware/options.hpp"
 
 #include <charconv>
+#include <filesystem>
 #include <stdexcept>
 #include <string_view>
 
@@ -171,6 +172,11 @@ Options parse_options(int argc, const char* const* argv) {
   if (!(o.max_time_s > 0)) throw std::invalid_argument("--max-time: must be > 0");
   if (o.dump < 0) throw std::invalid_argument("--dump: must be >= 0");
   if (o.dump > 0 && o.out.empty()) throw std::invalid_argument("--dump needs --out DIR");
+  // Before the run, not when its pictures are written at the end.
+  std::error_code ec;
+  if (!o.out.empty() && std::filesystem::exists(o.out, ec) &&
+      !std::filesystem::is_directory(o.out, ec))
+    throw std::invalid_argument("--out " + o.out + ": exists and is not a directory");
   return o;
 }
 

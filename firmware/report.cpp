@@ -154,12 +154,16 @@ void print_report(const Options& o, const std::string& world_file,
     if (r.has_farod) {
       const FarodSummary& fs = r.farod;
       const Error1050 e = error_10_50(fs);
+      char error[128] = "n/a (no window held out)";  // not "nan%"
+      if (e.windows > 0)
+        std::snprintf(error, sizeof error, "%.1f%% of %ld held-out windows (per-frame mean %.1f%%)",
+                      100.0 * e.pooled, e.windows, 100.0 * e.frame_mean);
       std::printf(
-          "  seed %llu: FAR-OD (%s): %llu frames at %.2f Hz, error rate frames 10-50 %.1f%% of %ld "
-          "held-out windows (per-frame mean %.1f%%), compute p50 %.0f p99 %.0f ms; %llu of %llu "
-          "frames overwritten, %llu frames with a stale far map\n",
+          "  seed %llu: FAR-OD (%s): %llu frames at %.2f Hz, error rate frames 10-50 %s, compute "
+          "p50 %.0f p99 %.0f ms; %llu of %llu frames overwritten, %llu frames with a stale far "
+          "map\n",
           seed, std::string(to_string(fs.mode)).c_str(), static_cast<unsigned long long>(fs.frames),
-          fs.hz, 100.0 * e.pooled, e.windows, 100.0 * e.frame_mean, fs.time_p50_ms, fs.time_p99_ms,
+          fs.hz, error, fs.time_p50_ms, fs.time_p99_ms,
           static_cast<unsigned long long>(fs.overwritten),
           static_cast<unsigned long long>(fs.offered),
           static_cast<unsigned long long>(fs.far_maps_dropped));

@@ -8,6 +8,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "nav/core/calibration.hpp"
 #include "nav/core/pure_pursuit.hpp"
 
 namespace nearfar::firmware {
@@ -27,6 +28,7 @@ std::string event(double t, std::string_view dev, const hal::DeviceStatus& s) {
 }  // namespace
 
 std::vector<ScriptStep> load_script(const std::string& path) {
+  require_readable(path, "--script");  // a directory would read as a script of no steps
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot read script");
   std::vector<ScriptStep> steps;

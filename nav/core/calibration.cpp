@@ -3,6 +3,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <stdexcept>
@@ -38,11 +39,15 @@ void write_calibration(const StereoCalibration& c, const std::string& path) {
   fs << "mount_x_m" << c.mount_x_m << "mount_y_m" << c.mount_y_m;
 }
 
-void require_readable(const std::string& path) {
+void require_readable(const std::string& path, const std::string& what) {
+  const std::string name = what.empty() ? path : what + " " + path;
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw std::runtime_error(name + ": cannot open for reading (" + std::strerror(EISDIR) + ")");
   errno = 0;
   if (std::ifstream(path)) return;
   const int e = errno;
-  throw std::runtime_error(path + ": cannot open for reading" +
+  throw std::runtime_error(name + ": cannot open for reading" +
                            (e ? std::string(" (") + std::strerror(e) + ")" : std::string()));
 }
 

@@ -30,8 +30,9 @@ double ground_line_m(double height_m, double depression_rad);
 void write_calibration(const StereoCalibration& calib, const std::string& path);
 // Reads what write_calibration writes; errors name the file and the key.
 StereoCalibration read_calibration(const std::string& path);
-// Throws std::runtime_error "PATH: cannot open for reading (REASON)" unless the file opens.
-// Readers call it before cv::FileStorage, which would log its own failure to stderr first.
-void require_readable(const std::string& path);
+// Throws std::runtime_error "[WHAT ]PATH: cannot open for reading (REASON)" unless the file
+// opens; a directory is refused too (an ifstream opens one). Readers call it before
+// cv::FileStorage, which would log its own failure to stderr first.
+void require_readable(const std::string& path, const std::string& what = {});
 
 }  // namespace nearfar

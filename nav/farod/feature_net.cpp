@@ -9,6 +9,8 @@
 #include <utility>
 #include <vector>
 
+#include "nav/core/calibration.hpp"
+
 namespace nearfar {
 namespace {
 
@@ -91,6 +93,8 @@ FeatureNet::FeatureNet(std::span<const std::uint8_t> model, std::string name, in
 }
 
 FeatureNet FeatureNet::from_file(const std::string& path, int max_batch) {
+  // Says why, and refuses a directory, which would open as a stream of 2^63 - 1 bytes.
+  require_readable(path, "FAR-OD feature model");
   std::ifstream f(path, std::ios::binary | std::ios::ate);
   if (!f) throw std::runtime_error(path + ": cannot open for reading");
   const std::streamoff size = f.tellg();

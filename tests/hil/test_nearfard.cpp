@@ -92,6 +92,18 @@ TEST(Nearfard, BadOptionsAndConfigAreRefusedWithoutMotion) {
   r = run("--world no_such_world");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("no_such_world"), std::string::npos) << r.output;
+  // A file where a directory belongs, and the other way round, named as such before any run.
+  r = run("--out " + (d / "c.yaml").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--out " + (d / "c.yaml").string() + ": exists and is not a directory"),
+            std::string::npos)
+      << r.output;
+  r = run("--world field --mode route --script " + d.string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--script " + d.string() + ": cannot open for reading (Is a directory)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(r.output.find("distance"), std::string::npos) << r.output;  // no run report
 }
 
 TEST(Nearfard, DriveFaultStopsTheRobotAndIsReported) {

@@ -230,6 +230,11 @@ TEST_F(CameraInfo, MissingOrUnparsableFilesAreRefusedByName) {
   EXPECT_EQ(error_of([&] { read_stereo_calibration(absent); }), why);
   EXPECT_EQ(error_of([&] { read_calibration(absent); }), why);
   EXPECT_EQ(error_of([&] { read_opencv_stereo(absent); }), why);
+  // A directory opens as a stream on Linux: it must be refused as what it is.
+  const std::string dir = dir_.string();
+  const std::string dir_why = dir + ": cannot open for reading (Is a directory)";
+  EXPECT_EQ(error_of([&] { read_calibration(dir); }), dir_why);
+  EXPECT_EQ(error_of([&] { read_stereo_calibration(dir); }), dir_why);
   const std::string garbage = write("garbage.yaml", "foo: [1, 2\n  bar: }\n");
   const std::string e = error_of([&] { read_stereo_calibration(garbage); });
   EXPECT_EQ(e.rfind(garbage + ": not an OpenCV FileStorage file: ", 0), 0u) << e;

@@ -204,7 +204,22 @@ TEST(FarodFeatureNet, NotOnnxIsRefused) {
         << e.what();
   }
   std::remove(path.c_str());
-  EXPECT_THROW(FeatureNet::from_file(kData + "no_such_model.onnx"), std::runtime_error);
+  const std::string absent = kData + "no_such_model.onnx";
+  try {
+    FeatureNet::from_file(absent);
+    ADD_FAILURE() << "a missing file was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()), "FAR-OD feature model " + absent +
+                                         ": cannot open for reading (No such file or directory)");
+  }
+  // A directory is refused as one, not as a model of 2^63 - 1 bytes.
+  try {
+    FeatureNet::from_file(testing::TempDir());
+    ADD_FAILURE() << "a directory was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()), "FAR-OD feature model " + testing::TempDir() +
+                                         ": cannot open for reading (Is a directory)");
+  }
 }
 
 TEST(FarodFeatureNet, MaxBatchIsChecked) {

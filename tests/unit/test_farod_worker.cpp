@@ -274,6 +274,16 @@ TEST(FarodWorker, ParametersRoundTripAndBadFilesAreRefused) {
   }
   cfg.trained_params = dir + "/p.yaml";
   EXPECT_NO_THROW(check_farod_files(cfg));
+  // A --save-params that names a directory is refused before the drive, not after it.
+  cfg.save_params = dir;
+  try {
+    check_farod_files(cfg);
+    ADD_FAILURE() << "a directory was accepted as the parameters file to write";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "--save-params " + dir + ": is a directory; give the file to write");
+  }
+  cfg.save_params.clear();
   FarodWorker worker(cfg, camera(), VehicleMapParams{}, 160, 1000);
   EXPECT_EQ(worker.summary().params_loaded, dir + "/p.yaml");
 }
