@@ -87,6 +87,16 @@ std::string refusal(const std::vector<std::uint8_t>& bytes, const std::string& n
   return "";
 }
 
+// The same for a model file that cannot be read at all (a runtime_error, not a refusal).
+std::string read_failure(const std::string& path) {
+  try {
+    FeatureNet::from_file(path);
+  } catch (const std::runtime_error& e) {
+    return e.what();
+  }
+  return "";
+}
+
 void expect_rows_near(const cv::Mat& a, const cv::Mat& b, float tol) {
   ASSERT_EQ(a.rows, b.rows);
   ASSERT_EQ(a.cols, b.cols);
@@ -205,21 +215,11 @@ TEST(FarodFeatureNet, NotOnnxIsRefused) {
   }
   std::remove(path.c_str());
   const std::string absent = kData + "no_such_model.onnx";
-  try {
-    FeatureNet::from_file(absent);
-    ADD_FAILURE() << "a missing file was accepted";
-  } catch (const std::runtime_error& e) {
-    EXPECT_EQ(std::string(e.what()), "FAR-OD feature model " + absent +
-                                         ": cannot open for reading (No such file or directory)");
-  }
+  EXPECT_EQ(read_failure(absent), "FAR-OD feature model " + absent +
+                                      ": cannot open for reading (No such file or directory)");
   // A directory is refused as one, not as a model of 2^63 - 1 bytes.
-  try {
-    FeatureNet::from_file(testing::TempDir());
-    ADD_FAILURE() << "a directory was accepted";
-  } catch (const std::runtime_error& e) {
-    EXPECT_EQ(std::string(e.what()), "FAR-OD feature model " + testing::TempDir() +
-                                         ": cannot open for reading (Is a directory)");
-  }
+  EXPECT_EQ(read_failure(testing::TempDir()), "FAR-OD feature model " + testing::TempDir() +
+                                                  ": cannot open for reading (Is a directory)");
 }
 
 TEST(FarodFeatureNet, MaxBatchIsChecked) {
